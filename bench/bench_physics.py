@@ -72,11 +72,14 @@ def batch_vs_single(n_aircraft: int, n_steps: int, repeats: int) -> dict:
     nrec0 = np.zeros(k, dtype=np.int64)
     rec1 = np.empty((0, record_width(ns)))
     peaks1 = np.zeros((ns, 2))
+    # no event buffer: an aircraft stops at a contact change, as the assertion below requires
+    no_events = (np.zeros((k, 0), dtype=np.int64), np.zeros((k, 0, flags.shape[1]), dtype=np.int64),
+                 np.zeros((k, 0, X0.shape[1])), np.zeros(k, dtype=np.int64))
 
     def batch():
         X = X0.copy()
         w0, c0 = time.perf_counter(), time.process_time()
-        run_batch(X, step0, steps, sim.dt, B, S, P, U, flags, 0, rec, nrec0, peaks, out)
+        run_batch(X, step0, steps, sim.dt, B, S, P, U, flags, 0, rec, nrec0, peaks, out, *no_events)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         assert np.all(out[:, 1] == 0) and np.all(out[:, 0] == n_steps), "batch stopped early"
         return wall / (k * n_steps) * 1e6, cpu / (k * n_steps) * 1e6
@@ -92,7 +95,7 @@ def batch_vs_single(n_aircraft: int, n_steps: int, repeats: int) -> dict:
 
     # compile / warm up
     run_batch(X0.copy(), step0, np.full(k, 10, dtype=np.int64), sim.dt, B, S, P, U, flags, 0, rec, nrec0,
-              peaks, out)
+              peaks, out, *no_events)
     single()
     rows = []
     for _ in range(repeats):

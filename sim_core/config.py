@@ -7,7 +7,9 @@ The same metadata feeds the designer's form (units and limits shown next to each
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import MISSING, dataclass, field, fields
@@ -118,11 +120,19 @@ def convert(value: Any, typ: Any, name: str, spec: Spec, file: Any) -> Any:
     raise TypeError(f"unsupported field type {typ!r} for {name}")
 
 
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    """``get_type_hints`` of a parameter dataclass, resolved once per class (resolving the
+    string annotations costs more than validating the values: a sweep loads a scenario per
+    variant)."""
+    return get_type_hints(cls)
+
+
 def from_dict(cls: type, data: dict, file: Any = None, prefix: str = "") -> Any:
     """Build the frozen dataclass ``cls`` from a TOML table, validating every field."""
     if not isinstance(data, dict):
         raise ConfigError(file, prefix, data, "must be a table")
-    hints = get_type_hints(cls)
+    hints = _type_hints(cls)
     known = {f.name for f in fields(cls) if f.init}
     extra = sorted(set(data) - known)
     if extra:
@@ -169,20 +179,36 @@ def _plain(v: Any) -> Any:
     return v
 
 
+# Parsed TOML by file content: a sweep or a Monte Carlo study loads the same scenario and
+# aircraft files once per variant. Keyed on the bytes themselves (not a modification time, whose
+# granularity can hide a rewrite), so a changed file is always parsed afresh; callers get a copy.
+_TOML_CACHE: dict[bytes, dict] = {}
+_TOML_CACHE_MAX = 64
+
+
 def read_toml(path: str | Path) -> dict:
     """Read a TOML file, turning I/O and syntax errors into ``ConfigError``."""
     p = Path(path)
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
+        data = p.read_bytes()
     except FileNotFoundError:
         raise ConfigError(p, "", None, "file not found") from None
     except IsADirectoryError:
         raise ConfigError(p, "", None, "is a directory, not a TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(p, "", None, f"not valid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise ConfigError(p, "", None, f"cannot be read: {exc}") from None
+    parsed = _TOML_CACHE.get(data)
+    if parsed is None:
+        try:
+            parsed = tomllib.loads(data.decode("utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(p, "", None, f"not valid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(p, "", None, f"cannot be read: {exc}") from None
+        if len(_TOML_CACHE) >= _TOML_CACHE_MAX:
+            _TOML_CACHE.pop(next(iter(_TOML_CACHE)))
+        _TOML_CACHE[data] = parsed
+    return copy.deepcopy(parsed)
 
 
 def parse_value(text: str) -> Any:

@@ -455,7 +455,6 @@ class Simulation:
         """Handle a kernel stop (threshold, contact change, non-finite state) at the current step:
         new contact flags, events, and a threshold's failure. Public for batch drivers (sweeps)."""
         dx, dS, dG, flags = self.evaluate()
-        ns = len(self.strut_names)
         if reason == ix.STOP_NONFINITE:
             self.stopped_reason = "nonfinite"
             self._emit({"t_s": self.t, "type": "error",
@@ -469,6 +468,26 @@ class Simulation:
             self._fire_thresholds(dS)
         # contact changes (also after a threshold failure changed the gear)
         dx, dS, dG, flags = self.evaluate()
+        self._contact_changes(flags)
+
+    def replay_contact_event(self, step: int, x: np.ndarray, flags: np.ndarray) -> None:
+        """A contact change that a batch kernel kept in its event buffer and stepped past
+        (``kernel.run_batch``): handled as ``handle_stop`` would have handled the kernel's stop
+        at ``step``, with the state ``x`` and the new contact ``flags`` of that step. Only for runs
+        whose stops do nothing but emit events and take the new flags: no failures or thresholds
+        and no runway that spins a wheel up at touchdown (``runway.flooded``)."""
+        assert not self.runway.flooded, "a flooded runway's touchdown changes the state: stop there"
+        x_now, step_now = self.x, self.step
+        self.x, self.step = x, int(step)
+        try:
+            self._contact_changes(np.array(flags, dtype=self.flags.dtype))   # a copy: the buffer is reused
+        finally:
+            self.x, self.step = x_now, step_now
+
+    def _contact_changes(self, flags: np.ndarray) -> None:
+        """Events of the contact flags changing from ``self.flags`` to ``flags`` at the current
+        step and state; then ``self.flags = flags``."""
+        ns = len(self.strut_names)
         for i in range(ns):
             if flags[i] != self.flags[i]:
                 name = self.strut_names[i]

@@ -29,11 +29,15 @@ How the variants run
 *Batch path*: scenarios with no failures, thresholds, control schedule or autopilot depend on
 nothing but the kernel, so all variants run together through ``run_batch`` (one aircraft per
 row, all cores). The loop reproduces ``runner.run_scenario`` / ``Simulation.advance`` call for
-call: the same one-second chunks, each stopped early where the kernel stops for a
-weight-on-wheels or structure-contact change (STOP_WOW / STOP_STRUCT), when that variant's own
-``Simulation`` updates its flags and emits its events (``Simulation.handle_stop``) before the
-batch is relaunched. Every variant has a ``Simulation`` whose state vector and peaks are views
-into the batch arrays, the telemetry table is built from exactly the rows each kernel call
+call: the same one-second chunks; a weight-on-wheels or structure-contact change, where the
+one-aircraft kernel stops (STOP_WOW / STOP_STRUCT) so that ``Simulation.handle_stop`` updates
+the flags and emits the events, is kept in the kernel's event buffer (step, new flags, state)
+and stepped past, and after the launch each variant's own ``Simulation`` handles those events in
+order (``Simulation.replay_contact_event``): the same events from the same states, the same
+steps taken from the same flags. A variant whose buffer fills up (``EVENT_BUFFER`` events in a
+chunk), or on a flooded runway (a touchdown there changes the state), stops at the event as
+before and the batch is relaunched. Every variant has a ``Simulation`` whose state vector and
+peaks are views into the batch arrays, the telemetry table is built from exactly the rows each kernel call
 recorded (as ``RunRecorder.add_rows`` does) and the closing row and summary as
 ``RecordedRun.close`` does, so a variant's files are byte-identical to
 ``python -m sim_core run`` of its scenario (only ``summary.json``'s ``wall_s`` and
@@ -73,6 +77,10 @@ from .recorder import json_safe
 from .runner import closing_rows, run_in_memory, run_scenario, save_run_inputs, summarize
 from .scenario import Scenario, load_scenario, scenario_from_dict
 from .simulation import Simulation
+
+# Contact events per variant that the batch kernel keeps and steps past in one launch (a drop
+# test has a few per second; a variant stops at the next one when its buffer is full).
+EVENT_BUFFER = 16
 
 # Columns of metrics.csv after the variant, factor, strut and the swept parameters' values.
 METRIC_COLUMNS = METRIC_NAMES + ("settled_stroke_m",)
@@ -464,11 +472,20 @@ class _VariantRecorder:
             (v.dir / "inputs.jsonl").write_text("")
             self.path.write_text(",".join(self.columns) + "\n")
         self._pending: list[np.ndarray] = []
-        self._metric_idx = [self.columns.index(c) for c in _metric_sources(strut)]
+        self._metric_names = _metric_sources(strut)
+        self._metric_idx = [self.columns.index(c) for c in self._metric_names]
         self._metric_parts: list[np.ndarray] = []
         self._last: np.ndarray | None = None
+        self._last_raw: tuple[np.ndarray, Any] | None = None   # (row, mask) of a last row not yet tabled
 
     def add_rows(self, rows: np.ndarray, failed_mask) -> None:
+        if not self.files and rows.shape[0] and np.all(np.abs(rows) < telemetry.FINITE_TABLE_BOUND):
+            # only the metrics' columns (the same values); every table row would be finite, so
+            # none would be dropped; the last row is tabled only if asked for (last_row)
+            self._metric_parts.append(telemetry.table_columns(rows, self.sim.strut_names, self.elev,
+                                                              self._metric_names))
+            self._last_raw = (rows[-1:].copy(), np.array(failed_mask, copy=True))
+            return
         tab = telemetry.table(rows, self.sim.strut_names, failed_mask, self.elev)
         if not np.all(np.isfinite(tab)):
             good = np.all(np.isfinite(tab), axis=1)
@@ -479,10 +496,15 @@ class _VariantRecorder:
             self._pending.append(tab)
         self._metric_parts.append(tab[:, self._metric_idx])
         self._last = tab[-1]
+        self._last_raw = None
 
     @property
     def last_row(self) -> dict[str, float] | None:
         """The last row written, as RunRecorder.last_row."""
+        if self._last_raw is not None:
+            row, mask = self._last_raw
+            self._last = telemetry.table(row, self.sim.strut_names, mask, self.elev)[-1]
+            self._last_raw = None
         return None if self._last is None else dict(zip(self.columns, (float(x) for x in self._last)))
 
     def take_pending(self) -> np.ndarray:
@@ -535,6 +557,15 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     n_steps = np.zeros(n, dtype=np.int64)
     n_rec0 = np.zeros(n, dtype=np.int64)
     out = np.zeros((n, 3), dtype=np.int64)
+    # contact events the kernel keeps and steps past (run_batch), handled here afterwards: the
+    # kernel need not stop the variant and relaunch it. A flooded runway's touchdown changes the
+    # state (a wheel that hydroplanes), so those variants stop there (a buffer that starts full).
+    nf = flags.shape[1]
+    ev_step = np.zeros((n, EVENT_BUFFER), dtype=np.int64)
+    ev_flags = np.zeros((n, EVENT_BUFFER, nf), dtype=np.int64)
+    ev_x = np.zeros((n, EVENT_BUFFER, X.shape[1]))
+    ev_full = np.array([EVENT_BUFFER if s.runway.flooded else 0 for s in sims], dtype=np.int64)
+    n_ev = ev_full.copy()
     n_chunks = -(-int(total.max()) // chunk)
     relaunches = 0
     for c in range(n_chunks):
@@ -547,13 +578,17 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
             if not n_steps.any():
                 break
             t0 = time.perf_counter()
+            n_ev[:] = ev_full
             with parallel_chunksize(1):  # hand variants to the cores one by one: costs differ
-                run_batch(X, step0, n_steps, dt, B, S, P, U, flags, every, rec, n_rec0, peaks, out)
+                run_batch(X, step0, n_steps, dt, B, S, P, U, flags, every, rec, n_rec0, peaks, out,
+                          ev_step, ev_flags, ev_x, n_ev)
             t1 = time.perf_counter()
             timing["kernel_wall_s"] += t1 - t0
             relaunches += 1
             for k in np.flatnonzero(n_steps):
                 s = sims[k]
+                for e in range(ev_full[k], n_ev[k]):   # the events the kernel stepped past, in order
+                    s.replay_contact_event(ev_step[k, e], ev_x[k, e], ev_flags[k, e])
                 done, reason, nrec = (int(x) for x in out[k])
                 if nrec > n_rec0[k]:   # this call's rows, with the mask from before its stop
                     recorders[k].add_rows(rec[k, n_rec0[k]:nrec], s.failures.failed_mask())

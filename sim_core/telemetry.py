@@ -111,6 +111,48 @@ def table(rows: np.ndarray, strut_names, failed_mask, runway_elevation_m: float)
     return out
 
 
+# Every value of a record row below this in magnitude makes every column of its telemetry row
+# finite: the table's arithmetic (degrees, sums, products with a unit quaternion's matrix,
+# hypot) grows a value by far less than 1e150 on its way to 1.8e308.
+FINITE_TABLE_BOUND = 1e150
+
+
+def table_columns(rows: np.ndarray, strut_names, runway_elevation_m: float, names) -> np.ndarray:
+    """The columns ``names`` of ``table(rows, ...)`` (n, len(names)), the same values computed
+    the same way, without the rest of the table: for readers that need a few columns of many
+    rows (a sweep's metrics). Only the columns that need no failure mask: ``t_s``, ``h_cg_m``,
+    ``alt_m``, the Euler angles and the strut columns other than ``failed``; ``KeyError`` for
+    the others."""
+    ns = len(strut_names)
+    assert rows.shape[1] == record_width(ns)
+    nx = ix.state_size(ns)
+    st = rows[:, 1:1 + nx]
+    base = 1 + nx + ix.N_GLOBAL_DIAG
+    out = np.empty((rows.shape[0], len(names)))
+    eul = None
+    for c, name in enumerate(names):
+        if name == "t_s":
+            out[:, c] = rows[:, 0]
+        elif name == "h_cg_m":
+            out[:, c] = -st[:, ix.X_D]
+        elif name == "alt_m":
+            out[:, c] = runway_elevation_m - st[:, ix.X_D]
+        elif name in ("phi_deg", "theta_deg", "psi_deg"):
+            if eul is None:
+                eul = np.degrees(euler_from_quat_array(st[:, ix.Q0:ix.Q3 + 1]))
+            out[:, c] = eul[:, ("phi_deg", "theta_deg", "psi_deg").index(name)]
+        else:
+            strut, _, col = name.partition("_")
+            while strut not in strut_names and col:   # strut names may hold underscores
+                head, _, col = col.partition("_")
+                strut = f"{strut}_{head}"
+            if strut not in strut_names or col not in _STRUT_DIAG:
+                raise KeyError(name)
+            i = list(strut_names).index(strut)
+            out[:, c] = rows[:, base + i * ix.N_STRUT_DIAG + _STRUT_DIAG[col]]
+    return out
+
+
 def csv_text(tab: np.ndarray) -> str:
     """Rows as CSV text with 10 significant digits: deterministic, so identical runs give
     byte-identical files."""

@@ -66,6 +66,30 @@ def test_baseline_variant_is_byte_identical_to_a_run(tmp_path):
     assert (tmp_path / "sw" / "f1.25" / "telemetry.csv").read_bytes() == (tmp_path / "stiff" / "telemetry.csv").read_bytes()
 
 
+def test_events_kept_by_the_kernel_give_the_same_files_as_stopping_there(tmp_path, monkeypatch):
+    """The batch kernel steps past contact changes and keeps them in an event buffer
+    (``run_batch``): the files equal those of a kernel that stops at every event (a buffer of
+    0) and of one whose buffer fills at once (1), and it relaunches fewer times. Eight
+    variants, so that they run as one block of the batch (fewer run one at a time)."""
+    import sim_core.sweep as sweep_mod
+    sets = [("initial.wheel_height_m", 0.3), ("initial.sink_rate_mps", 1.5), ("duration_s", 2.5)]
+    factors = [0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4]
+    infos = {}
+    for size in (0, 1, sweep_mod.EVENT_BUFFER):
+        monkeypatch.setattr(sweep_mod, "EVENT_BUFFER", size)
+        run_sweep(SCEN / "rest.toml", MAINS_K, factors, tmp_path / f"b{size}", sets=sets)
+        infos[size] = json.loads((tmp_path / f"b{size}" / "sweep.json").read_text())
+    events = (tmp_path / "b0" / "f1" / "events.jsonl").read_text().splitlines()
+    assert sum('"liftoff"' in e for e in events) >= 2 and sum('"touchdown"' in e for e in events) >= 4
+    for size in (1, sweep_mod.EVENT_BUFFER):
+        for v in infos[0]["variants"]:
+            for name in ("telemetry.csv", "events.jsonl"):
+                assert ((tmp_path / f"b{size}" / v / name).read_bytes()
+                        == (tmp_path / "b0" / v / name).read_bytes()), (size, v, name)
+    assert infos[sweep_mod.EVENT_BUFFER]["relaunches"] < infos[1]["relaunches"] < infos[0]["relaunches"]
+    assert infos[sweep_mod.EVENT_BUFFER]["relaunches"] == 3   # one launch per second of the run
+
+
 def test_variants_of_different_durations_match_their_runs(tmp_path):
     """Sweeping duration_s gives variants that end in different chunks of one batch."""
     sets = [("initial.wheel_height_m", 0.3), ("initial.sink_rate_mps", 1.5), ("duration_s", 2.0)]

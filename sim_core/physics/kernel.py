@@ -683,13 +683,20 @@ def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_,
 @njit(**_NORC)
 def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, which, n_rec, peaks, done,
                reason, k1_, k2_, k3_, k4_, xt_, x_prev_, dS, dS_tmp, dG, dG_tmp, flags, flags_tmp, thr,
-               thr_tmp, W, T, act_, total_, pmax, min_active):
+               thr_tmp, W, T, act_, total_, pmax, min_active, ev_step, ev_flags, ev_x, n_ev):
     """``run_aircraft``'s loop for the block's lanes, all advancing together: lane k is aircraft
     ``which[k]`` of ``rec`` and ``peaks``; a lane that stops (its steps done, an event, a
     non-finite state) keeps its state and the others go on. Fills ``done``, ``reason`` and
     ``n_rec`` per lane. Every array has ``BATCH_BLOCK`` lanes. Once fewer than ``min_active``
     lanes are still going, the block stops: those lanes get ``reason`` -1 ("paused", after
-    ``done`` steps) and the caller finishes them one by one."""
+    ``done`` steps) and the caller finishes them one by one.
+
+    Contact events (a weight-on-wheels or structure-contact flag change) are kept in the
+    event buffers of aircraft ``a = which[k]`` while there is room (``n_ev[a] <
+    ev_step.shape[1]``): the step, the new flags and the state before the step, and the lane's
+    ``flags_prev`` takes the new flags and goes on, as it would after the caller handled the stop
+    and relaunched it (the same operations on the same state, so the same bytes). With no room,
+    the lane stops there as ``run_aircraft`` does."""
     nx = X_.shape[0]
     m = _BLK
     X = reshape_unchecked(X_, (nx, _BLK), (_BLK * 8, 8))
@@ -738,16 +745,26 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
                 done[k] = i
                 reason[k] = ix.STOP_THRESHOLD
                 continue
+            a = which[k]
             for j in range(nf):
                 if flags[j, k] != flags_prev[j, k]:
-                    act[k] = 0
-                    done[k] = i
-                    reason[k] = ix.STOP_WOW if j < ns else ix.STOP_STRUCT
+                    e = n_ev[a]
+                    if e < ev_step.shape[1]:   # keep the event and go on (docstring)
+                        ev_step[a, e] = step0[k] + i
+                        for jj in range(nf):
+                            ev_flags[a, e, jj] = flags[jj, k]
+                            flags_prev[jj, k] = flags[jj, k]
+                        for jj in range(nx):
+                            ev_x[a, e, jj] = X[jj, k]
+                        n_ev[a] = e + 1
+                    else:
+                        act[k] = 0
+                        done[k] = i
+                        reason[k] = ix.STOP_WOW if j < ns else ix.STOP_STRUCT
                     break
             if act[k] == 0:
                 continue
             n_act += 1
-            a = which[k]
             for s in range(ns):
                 if dS[s, ix.D_F_OLEO, k] > peaks[a, s, 0]:
                     peaks[a, s, 0] = dS[s, ix.D_F_OLEO, k]
@@ -799,10 +816,16 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out):
+def run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out, ev_step,
+              ev_flags, ev_x, n_ev):
     """``run_aircraft`` for a batch: aircraft k uses row k of every array and writes (steps taken,
     stop reason, rows recorded) into ``out[k]``; each aircraft's results are those of
-    ``run_aircraft``. The aircraft with steps to take are copied, ``BATCH_BLOCK`` at a time,
+    ``run_aircraft``. Contact events need not stop an aircraft: up to ``ev_step.shape[1]`` of
+    them (fewer when ``n_ev[k]`` starts above 0; none with a buffer of width 0) are kept in
+    ``ev_step[k, e]`` (the step), ``ev_flags[k, e]`` (the new contact flags) and ``ev_x[k, e]``
+    (the state at that step), counted in ``n_ev[k]``, and ``flags_prev[k]`` ends with the flags
+    of the last one (``_run_block``); the aircraft stops at the next event once its buffer is
+    full (and always in the one-aircraft path). The aircraft with steps to take are copied, ``BATCH_BLOCK`` at a time,
     into the kernel's layout (aircraft last) and advanced together (``_run_block``); a remainder
     too small to fill a quarter of a block runs one aircraft at a time. Blocks and single
     aircraft are shared among all cores."""
@@ -826,7 +849,7 @@ def run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
         if item < n_blocks:
             first = item * _BLK
             _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
-                         todo[first:min(n_todo, first + _BLK)])
+                         todo[first:min(n_todo, first + _BLK)], ev_step, ev_flags, ev_x, n_ev)
         else:
             a = todo[n_blocks * _BLK + item - n_blocks]
             done, reason, nrec = run_aircraft(X[a], step0[a], n_steps[a], dt, B[a], S[a], P[a], U[a],
@@ -837,7 +860,8 @@ def run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out, which):
+def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out, which,
+                 ev_step, ev_flags, ev_x, n_ev):
     """One block of ``run_batch``: the aircraft ``which`` (at most ``BATCH_BLOCK``) copied into
     the kernel's layout, advanced by ``_run_block``, copied back. Idle lanes pad a partial
     block (copies of its first aircraft that take no step)."""
@@ -890,11 +914,14 @@ def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
                np.zeros((ix.N_GLOBAL_DIAG, _BLK)), np.zeros((nf, _BLK), dtype=np.int64),
                np.zeros((nf, _BLK), dtype=np.int64), np.zeros(_BLK, dtype=np.int64),
                np.zeros(_BLK, dtype=np.int64), np.zeros((N_W, _BLK)), np.zeros(_BLK),
-               np.zeros(_BLK, dtype=np.int64), np.zeros(_BLK), np.zeros((6, _BLK)), _BLK // 4)
+               np.zeros(_BLK, dtype=np.int64), np.zeros(_BLK), np.zeros((6, _BLK)), _BLK // 4, ev_step,
+               ev_flags, ev_x, n_ev)
     for k in range(m):
         a = which[k]
         for j in range(nx):
             X[a, j] = Xb[j, k]
+        for j in range(nf):   # the flags of the events kept in the buffer
+            flags_prev[a, j] = Fb[j, k]
         if reason[k] == -1:   # the block stopped with few lanes going: finish this one alone
             d2, r2, nrec2 = run_aircraft(X[a], step0[a] + done[k], n_steps[a] - done[k], dt, B[a], S[a],
                                          P[a], U[a], flags_prev[a], rec_every, rec[a], nr[k], peaks[a])
