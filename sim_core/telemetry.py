@@ -141,14 +141,12 @@ def table_columns(rows: np.ndarray, strut_names, runway_elevation_m: float, name
             if eul is None:
                 eul = np.degrees(euler_from_quat_array(st[:, ix.Q0:ix.Q3 + 1]))
             out[:, c] = eul[:, ("phi_deg", "theta_deg", "psi_deg").index(name)]
-        else:
-            strut, _, col = name.partition("_")
-            while strut not in strut_names and col:   # strut names may hold underscores
-                head, _, col = col.partition("_")
-                strut = f"{strut}_{head}"
-            if strut not in strut_names or col not in _STRUT_DIAG:
+        else:   # "<strut>_<column>"; strut names may hold underscores themselves
+            match = [(i, name[len(s) + 1:]) for i, s in enumerate(strut_names)
+                     if name.startswith(s + "_") and name[len(s) + 1:] in _STRUT_DIAG]
+            if not match:
                 raise KeyError(name)
-            i = list(strut_names).index(strut)
+            i, col = match[0]
             out[:, c] = rows[:, base + i * ix.N_STRUT_DIAG + _STRUT_DIAG[col]]
     return out
 

@@ -99,3 +99,27 @@ def test_wheels_heavier_than_aircraft(raw):
     data["mass"]["mass_kg"] = 100.0
     with pytest.raises(ConfigError, match="sum of the wheel masses"):
         aircraft_from_dict(data, "a.toml")
+
+
+def test_read_toml_sees_a_rewritten_file_and_hands_out_copies(tmp_path):
+    """Parsed files are cached by their content (a sweep loads the same files per variant): a
+    file rewritten at once, even to the same length, is parsed afresh, and what a caller
+    changes in the table it got does not reach the next reader."""
+    p = tmp_path / "a.toml"
+    p.write_text("x = 1\n[t]\ny = [1, 2]\n")
+    first = read_toml(p)
+    first["t"]["y"].append(3)
+    first["x"] = 99
+    assert read_toml(p) == {"x": 1, "t": {"y": [1, 2]}}
+    p.write_text("x = 2\n[t]\ny = [1, 2]\n")   # same size, within the same clock tick
+    assert read_toml(p)["x"] == 2
+    p.write_text("x = = 2\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        read_toml(p)
+    p.write_bytes(b"x = \"\xff\"\n")
+    with pytest.raises(ConfigError, match="cannot be read"):
+        read_toml(p)
+    with pytest.raises(ConfigError, match="is a directory"):
+        read_toml(tmp_path)
+    with pytest.raises(ConfigError, match="file not found"):
+        read_toml(tmp_path / "missing.toml")

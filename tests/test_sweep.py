@@ -320,3 +320,22 @@ def test_a_sweep_of_a_scenario_in_memory_equals_the_files(tmp_path):
     strip = lambda rows: [{k: v for k, v in r.items() if k != "dir"} for r in rows]  # noqa: E731
     assert strip(a) == strip(b)
     assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
+
+
+@pytest.mark.parametrize("struts", [("nose", "left", "right"), ("nose_wheel", "main_left", "main")])
+def test_table_columns_equal_the_full_tables(struts):
+    """The metrics-only sweep's few columns (``telemetry.table_columns``) are the full table's
+    values, bit for bit, whatever the strut names (underscores in them too)."""
+    from sim_core.physics.kernel import record_width
+    rng = np.random.default_rng(3)
+    rows = rng.normal(size=(50, record_width(len(struts)))) * 10.0
+    names = ["t_s", "theta_deg", "h_cg_m", "alt_m", "phi_deg", "psi_deg"] + \
+        [f"{s}_{c}" for s in struts for c in ("oleo_force_N", "tire_force_N", "hub_dist_m", "wow")]
+    full = telemetry.table(rows, struts, [False] * len(struts), 12.5)
+    cols = telemetry.columns(struts)
+    part = telemetry.table_columns(rows, struts, 12.5, names)
+    for j, name in enumerate(names):
+        assert np.array_equal(part[:, j], full[:, cols.index(name)], equal_nan=True), name
+    for bad in ("x_m", f"{struts[0]}_failed", "wing_oleo_force_N"):
+        with pytest.raises(KeyError):
+            telemetry.table_columns(rows, struts, 12.5, [bad])
