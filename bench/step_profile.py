@@ -29,7 +29,7 @@ from numba import njit
 from sim_core.physics import layout as ix
 from sim_core.physics.aero import aero_angles
 from sim_core.physics.atmosphere import isa_density
-from sim_core.physics.gear import oleo_pneumatic, strut_core, strut_turn
+from sim_core.physics.gear import struts_forces
 from sim_core.physics.kernel import (STRUCT_SKIP_M, airframe_forces, body_kinematics, eval_one,
                                      eval_one_stage, extended_params, point_extent, record_width, run_aircraft,
                                      struct_bound)
@@ -68,13 +68,10 @@ def _gear(XS, B, S, U, dX, dS, n):
     for it in range(n):
         X = XS[it & (NSTATE - 1)]
         r = body_kinematics(X, B, 0)
-        for i in range(S.shape[0]):
-            off = ix.N_BODY_STATES + ix.STRUT_STATES * i
-            psi, cpsi, spsi, f_imp = strut_turn(S, i, 0, U[ix.IN_STEERING, 0], r[12], 1.0)
-            f_pn = oleo_pneumatic(S, i, 0, X[off + ix.S_L, 0], X[off + ix.S_LD, 0])
-            f = strut_core(S, i, 0, X, off, r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], B, U,
-                           X[ix.GEAR, 0] >= 0.999, psi, cpsi, spsi, f_imp, f_pn, dX, dS, True)
-            acc += f[0] + f[2] + f[4]
+        # as eval_lane does: the struts part by part (turning angle, oleo, runway, forces)
+        f = struts_forces(X, 0, 1.0, B, S, U, dX, dS, r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8],
+                          r[12], X[ix.GEAR, 0] >= 0.999, B[ix.B_RWY_ON, 0] > 0.5, True)
+        acc += f[0] + f[2] + f[4]
         acc += r[0]
     return acc
 

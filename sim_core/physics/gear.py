@@ -45,7 +45,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 from . import layout as ix
 
@@ -257,7 +260,23 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
     ``S`` carries the derived parameters (``layout.SD_*``).
     Returns (Fx, Fy, Fz, Mx, My, Mz) on the airframe [N, N m], body axes, moments about the CG;
     these include the wheel's weight, which the airframe carries (fully while retracted).
+
+    It is ``strut_contact`` (the ground force) followed by ``strut_force`` (the wheel along the
+    strut and the force on the airframe): the single-aircraft kernel calls the two parts for all
+    struts in turn, so that the struts' long dependent chains overlap (issue 17).
     """
+    c = strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed, cpsi,
+                      spsi, dX, dS, diag)
+    return strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c, psi, f_imp, f_pn,
+                       dX, dS, diag)
+
+
+@njit(**_LANE)
+def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed, cpsi, spsi,
+                  dX, dS, diag):
+    """The first part of ``strut_core``: the strut's geometry, the tire and rim force, the friction
+    (with the derivative of the bristle states ``dX[off+2:off+4, k]``); a retracted or severed
+    strut's derivatives and diagnostics. Returns the values ``strut_force`` goes on with."""
     xd = X[ix.X_D, k]
     u, v, w = X[ix.U, k], X[ix.V, k], X[ix.W, k]
     p, q, r = X[ix.P, k], X[ix.Q, k], X[ix.R, k]
@@ -281,7 +300,6 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
     # gravity in body axes and its component along the SDL
     gbx, gby, gbz = R20 * g, R21 * g, R22 * g
     g_s = gbx * sx + gby * sy + gbz * sz
-    m2 = S[i, ix.SP_M2, k]
 
     active = deployed and S[i, ix.SP_ACTIVE, k] > 0.5
     if not active:
@@ -315,11 +333,8 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
             dS[i, ix.D_BOTTOM_H, k] = hub_h - r_now
             dS[i, ix.D_MU_X, k] = 0.0
             dS[i, ix.D_MU_Y, k] = 0.0
-        if S[i, ix.SP_ATTACHED, k] > 0.5:
-            # the wheel's whole weight is carried by the airframe, at the attachment
-            Fx, Fy, Fz = m2 * gbx, m2 * gby, m2 * gbz
-            return Fx, Fy, Fz, ay * Fz - az * Fy, az * Fx - ax * Fz, ax * Fy - ay * Fx
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return (False, L, L, L, zg, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                0.0, 0.0, 0.0, False, gbx, gby, gbz, g_s)
 
     # stops: a jammed oleo has both stops at its jam length [3.7]
     if S[i, ix.SP_JAMMED, k] > 0.5:
@@ -401,6 +416,29 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
         inv_relax = B[ix.BD_INV_RELAX, k]
         dX[off + ix.S_ZX, k] = -zx * inv_relax
         dX[off + ix.S_ZY, k] = -zy * inv_relax
+    return (True, Lc, l_hi, l_lo, zg, hub_h, hx, hy, hz, rcx, rcy, rcz, gx_x, gx_y, gy_x, gy_y, fx, fy, n_force,
+            f_total, mu_x, mu_y, contact, gbx, gby, gbz, g_s)
+
+
+@njit(**_LANE)
+def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c, psi, f_imp, f_pn, dX, dS,
+                diag):
+    """The second part of ``strut_core``, from ``strut_contact``'s values ``c``: the wheel along
+    the strut with its stops (the derivative of L, L'), the force on the airframe and the
+    diagnostics."""
+    (active, Lc, l_hi, l_lo, zg, hub_h, hx, hy, hz, rcx, rcy, rcz, gx_x, gx_y, gy_x, gy_y, fx, fy, n_force,
+     f_total, mu_x, mu_y, contact, gbx, gby, gbz, g_s) = c
+    m2 = S[i, ix.SP_M2, k]
+    if not active:
+        if S[i, ix.SP_ATTACHED, k] > 0.5:
+            # the wheel's whole weight is carried by the airframe, at the attachment
+            ax, ay, az = S[i, ix.SP_AX, k], S[i, ix.SP_AY, k], S[i, ix.SP_AZ, k]
+            Fx, Fy, Fz = m2 * gbx, m2 * gby, m2 * gbz
+            return Fx, Fy, Fz, ay * Fz - az * Fy, az * Fx - ax * Fz, ax * Fy - ay * Fx
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    L = X[off + ix.S_L, k]
+    Ld = X[off + ix.S_LD, k]
+    sx, sy, sz = S[i, ix.SP_DX, k], S[i, ix.SP_DY, k], S[i, ix.SP_DZ, k]
 
     # ground force on the wheel, earth then body axes
     Ge_x = fx * gx_x + (fy + f_imp) * gy_x
@@ -415,7 +453,7 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
     if S[i, ix.SP_OLEO, k] == ix.OLEO_PNEUMATIC:
         f_oleo = f_pn
     else:
-        f_oleo = S[i, ix.SP_FTH, k] + S[i, ix.SP_K1, k] * (L0 - Lc) - S[i, ix.SP_C1, k] * Ld
+        f_oleo = S[i, ix.SP_FTH, k] + S[i, ix.SP_K1, k] * (S[i, ix.SP_L0, k] - Lc) - S[i, ix.SP_C1, k] * Ld
     a_free = (f_oleo + G_ax) * S[i, ix.SD_INV_M2, k] + g_s
     held = False
     if L >= l_hi and Ld >= 0.0 and a_free >= 0.0:
@@ -451,6 +489,7 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
 
     dS[i, ix.D_WOW, k] = 1.0 if contact else 0.0
     if diag:
+        r_now = S[i, ix.SP_RT, k] if S[i, ix.SP_TIRE, k] > 0.5 else S[i, ix.SP_RR, k]
         dS[i, ix.D_L, k] = Lc
         dS[i, ix.D_LD, k] = ld_out
         dS[i, ix.D_LDD, k] = ldd
@@ -466,3 +505,120 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
         dS[i, ix.D_MU_X, k] = mu_x
         dS[i, ix.D_MU_Y, k] = mu_y
     return Fx, Fy, Fz, Mx, My, Mz
+
+
+# --- all the struts of one aircraft, part by part (issue 17) ------------------------------------
+# Each strut is a long chain of dependent operations (a division, two square roots, the
+# friction's limits, the stops); one strut after the other, the processor runs little of the next
+# chain while it waits on the last. ``struts_forces`` takes up to STRUT_CHUNK struts at a time:
+# first every strut's ``strut_contact``, then every strut's ``strut_force``, so that the chains of
+# neighbouring struts overlap. The values between the two parts wait in a small array on the
+# stack (``_stack_array``: no allocation). The operations, and the order of the sums, are those of
+# ``strut_core`` strut after strut, so the results are the same to the bit.
+STRUT_CHUNK = 4
+N_CARRY = 30   # strut_contact's 27 values, psi, f_imp, f_pn
+
+
+@intrinsic
+def _stack_array(typingctx, rows, cols):
+    """A C-contiguous float64 array of ``rows`` x ``cols`` (constants) on the stack of the
+    function it is inlined into, uninitialised, without a meminfo (no allocation, nothing to
+    count references of)."""
+    if not (isinstance(rows, types.IntegerLiteral) and isinstance(cols, types.IntegerLiteral)):
+        return None
+    nr, nc = rows.literal_value, cols.literal_value
+    arrty = types.Array(types.float64, 2, "C")
+
+    def codegen(context, builder, sig, args):
+        data = cgutils.alloca_once(builder, context.get_value_type(types.float64), size=nr * nc)
+        ary = context.make_array(arrty)(context, builder)
+        intp = context.get_value_type(types.intp)
+        populate_array(ary, data=data, shape=[intp(nr), intp(nc)], strides=[intp(nc * 8), intp(8)],
+                       itemsize=intp(8), meminfo=None)
+        return ary._getvalue()
+    return arrty(rows, cols), codegen
+
+
+@njit(**_LANE)
+def _put(W, j, c, psi, f_imp, f_pn):
+    (active, Lc, l_hi, l_lo, zg, hub_h, hx, hy, hz, rcx, rcy, rcz, gx_x, gx_y, gy_x, gy_y, fx, fy, n_force,
+     f_total, mu_x, mu_y, contact, gbx, gby, gbz, g_s) = c
+    W[j, 0] = 1.0 if active else 0.0
+    W[j, 1] = Lc
+    W[j, 2] = l_hi
+    W[j, 3] = l_lo
+    W[j, 4] = zg
+    W[j, 5] = hub_h
+    W[j, 6] = hx
+    W[j, 7] = hy
+    W[j, 8] = hz
+    W[j, 9] = rcx
+    W[j, 10] = rcy
+    W[j, 11] = rcz
+    W[j, 12] = gx_x
+    W[j, 13] = gx_y
+    W[j, 14] = gy_x
+    W[j, 15] = gy_y
+    W[j, 16] = fx
+    W[j, 17] = fy
+    W[j, 18] = n_force
+    W[j, 19] = f_total
+    W[j, 20] = mu_x
+    W[j, 21] = mu_y
+    W[j, 22] = 1.0 if contact else 0.0
+    W[j, 23] = gbx
+    W[j, 24] = gby
+    W[j, 25] = gbz
+    W[j, 26] = g_s
+    W[j, 27] = psi
+    W[j, 28] = f_imp
+    W[j, 29] = f_pn
+
+
+@njit(**_LANE)
+def _get(W, j):
+    c = (W[j, 0] > 0.5, W[j, 1], W[j, 2], W[j, 3], W[j, 4], W[j, 5], W[j, 6], W[j, 7], W[j, 8], W[j, 9],
+         W[j, 10], W[j, 11], W[j, 12], W[j, 13], W[j, 14], W[j, 15], W[j, 16], W[j, 17], W[j, 18], W[j, 19],
+         W[j, 20], W[j, 21], W[j, 22] > 0.5, W[j, 23], W[j, 24], W[j, 25], W[j, 26])
+    return c, W[j, 27], W[j, 28], W[j, 29]
+
+
+@njit(**_LANE)
+def struts_forces(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy,
+                  diag):
+    """Every strut of lane ``k`` as ``strut_turn``, ``oleo_pneumatic``, ``strut_runway`` (if
+    ``rwy``) and ``strut_core`` strut after strut would do them (the same derivatives, diagnostics
+    and sums), in chunks of STRUT_CHUNK struts part by part. Returns the struts' force and moment
+    on the airframe summed in strut order (Fx, Fy, Fz, Mx, My, Mz)."""
+    ns = S.shape[0]
+    W = _stack_array(STRUT_CHUNK, N_CARRY)
+    steer = U[ix.IN_STEERING, k]
+    gfx = 0.0
+    gfy = 0.0
+    gfz = 0.0
+    gmx = 0.0
+    gmy = 0.0
+    gmz = 0.0
+    for i0 in range(0, ns, STRUT_CHUNK):
+        i1 = min(ns, i0 + STRUT_CHUNK)
+        for i in range(i0, i1):
+            off = ix.N_BODY_STATES + ix.STRUT_STATES * i
+            psi, cpsi, spsi, f_imp = strut_turn(S, i, k, steer, gs, t)
+            f_pn = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
+            if rwy:
+                strut_runway(X, B, S, i, k, R00, R01, R02, R10, R11, R12)
+            c = strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed,
+                              cpsi, spsi, dX, dS, diag)
+            _put(W, i - i0, c, psi, f_imp, f_pn)
+        for i in range(i0, i1):
+            off = ix.N_BODY_STATES + ix.STRUT_STATES * i
+            c, psi, f_imp, f_pn = _get(W, i - i0)
+            sfx, sfy, sfz, smx, smy, smz = strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21,
+                                                       R22, c, psi, f_imp, f_pn, dX, dS, diag)
+            gfx += sfx
+            gfy += sfy
+            gfz += sfz
+            gmx += smx
+            gmy += smy
+            gmz += smz
+    return gfx, gfy, gfz, gmx, gmy, gmz

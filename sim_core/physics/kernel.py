@@ -57,7 +57,7 @@ from numba.np.arrayobj import reshape_unchecked
 from . import layout as ix
 from .aero import aero_angles, aero_coeffs
 from .atmosphere import isa_density
-from .gear import oleo_pneumatic, strut_core, strut_runway, strut_turn
+from .gear import oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces
 from .rotations import dcm_values
 from .structure import structure_point
 
@@ -227,30 +227,14 @@ def eval_lane(X, k, t, B, S, P, U, pmax, dX, dS, dG, flags, diag):
     u, v, w = X[ix.U, k], X[ix.V, k], X[ix.W, k]
     p, q, r = X[ix.P, k], X[ix.Q, k], X[ix.R, k]
     deployed = X[ix.GEAR, k] >= 0.999
-    gfx = 0.0
-    gfy = 0.0
-    gfz = 0.0
-    gmx = 0.0
-    gmy = 0.0
-    gmz = 0.0
     any_wow = False
     threshold = False
     rwy = B[ix.B_RWY_ON, k] > 0.5   # a runway condition other than dry (docs/runway.md)
+    # the struts part by part, a few at a time (``gear.struts_forces``: the same operations as
+    # ``strut_core`` strut after strut, so that their long dependent chains overlap)
+    gfx, gfy, gfz, gmx, gmy, gmz = struts_forces(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20,
+                                                 R21, R22, gs, deployed, rwy, diag)
     for i in range(ns):
-        off = ix.N_BODY_STATES + ix.STRUT_STATES * i
-        psi, cpsi, spsi, f_imp = strut_turn(S, i, k, U[ix.IN_STEERING, k], gs, t)
-        f_pn = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
-        if rwy:
-            strut_runway(X, B, S, i, k, R00, R01, R02, R10, R11, R12)
-        sfx, sfy, sfz, smx, smy, smz = strut_core(
-            S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed, psi, cpsi, spsi,
-            f_imp, f_pn, dX, dS, diag)
-        gfx += sfx
-        gfy += sfy
-        gfz += sfz
-        gmx += smx
-        gmy += smy
-        gmz += smz
         if S[i, ix.SP_ATTACHED, k] > 0.5:
             mass += S[i, ix.SP_M2, k]
         wow = dS[i, ix.D_WOW, k] > 0.5
