@@ -37,8 +37,8 @@ order (``Simulation.replay_contact_event``): the same events from the same state
 steps taken from the same flags. A variant whose buffer fills up (``EVENT_BUFFER`` events in a
 chunk), or on a flooded runway (a touchdown there changes the state), stops at the event as
 before and the batch is relaunched. Every variant has a ``Simulation`` whose state vector and
-peaks are views into the batch arrays, the telemetry table is built from exactly the rows each kernel call
-recorded (as ``RunRecorder.add_rows`` does) and the closing row and summary as
+peaks are views into the batch arrays, the telemetry table is built from exactly the rows each
+kernel call recorded (as ``RunRecorder.add_rows`` does) and the closing row and summary as
 ``RecordedRun.close`` does, so a variant's files are byte-identical to
 ``python -m sim_core run`` of its scenario (only ``summary.json``'s ``wall_s`` and
 ``physics_wall_s`` differ: there they are the variant's share, by steps, of the batch's times).
