@@ -11,6 +11,7 @@ import copy
 import dataclasses
 import functools
 import math
+import threading
 import tomllib
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
@@ -184,6 +185,7 @@ def _plain(v: Any) -> Any:
 # granularity can hide a rewrite), so a changed file is always parsed afresh; callers get a copy.
 _TOML_CACHE: dict[bytes, dict] = {}
 _TOML_CACHE_MAX = 64
+_TOML_LOCK = threading.Lock()   # the station's threads load files too
 
 
 def read_toml(path: str | Path) -> dict:
@@ -197,7 +199,8 @@ def read_toml(path: str | Path) -> dict:
         raise ConfigError(p, "", None, "is a directory, not a TOML file") from None
     except OSError as exc:
         raise ConfigError(p, "", None, f"cannot be read: {exc}") from None
-    parsed = _TOML_CACHE.get(data)
+    with _TOML_LOCK:
+        parsed = _TOML_CACHE.get(data)
     if parsed is None:
         try:
             parsed = tomllib.loads(data.decode("utf-8"))
@@ -205,10 +208,11 @@ def read_toml(path: str | Path) -> dict:
             raise ConfigError(p, "", None, f"not valid TOML: {exc}") from None
         except UnicodeDecodeError as exc:
             raise ConfigError(p, "", None, f"cannot be read: {exc}") from None
-        if len(_TOML_CACHE) >= _TOML_CACHE_MAX:
-            _TOML_CACHE.pop(next(iter(_TOML_CACHE)))
-        _TOML_CACHE[data] = parsed
-    return copy.deepcopy(parsed)
+        with _TOML_LOCK:
+            while len(_TOML_CACHE) >= _TOML_CACHE_MAX:
+                _TOML_CACHE.pop(next(iter(_TOML_CACHE)))
+            _TOML_CACHE[data] = parsed
+    return copy.deepcopy(parsed)   # the cached table itself is never handed out nor changed
 
 
 def parse_value(text: str) -> Any:

@@ -123,3 +123,17 @@ def test_read_toml_sees_a_rewritten_file_and_hands_out_copies(tmp_path):
         read_toml(tmp_path)
     with pytest.raises(ConfigError, match="file not found"):
         read_toml(tmp_path / "missing.toml")
+
+
+def test_read_toml_from_many_threads_at_once(tmp_path):
+    """The station's threads load files too: many threads reading more files than the cache
+    holds get each file's own table and no error."""
+    from concurrent.futures import ThreadPoolExecutor
+    paths = []
+    for i in range(150):
+        p = tmp_path / f"f{i}.toml"
+        p.write_text(f"i = {i}\n")
+        paths.append(p)
+    with ThreadPoolExecutor(8) as pool:
+        got = list(pool.map(lambda p: read_toml(p)["i"], paths * 4))
+    assert got == list(range(150)) * 4
