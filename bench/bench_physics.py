@@ -26,6 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -76,10 +77,13 @@ def batch_vs_single(n_aircraft: int, n_steps: int, repeats: int) -> dict:
     no_events = (np.zeros((k, 0), dtype=np.int64), np.zeros((k, 0, flags.shape[1]), dtype=np.int64),
                  np.zeros((k, 0, X0.shape[1])), np.zeros(k, dtype=np.int64))
 
+    # a lane cost of 0: every aircraft in a block (the planner might run a few alone, and this
+    # figure is the block kernel's)
     def batch():
         X = X0.copy()
         w0, c0 = time.perf_counter(), time.process_time()
-        run_batch(X, step0, steps, sim.dt, B, S, P, U, flags, 0, rec, nrec0, peaks, out, *no_events)
+        run_batch(X, step0, steps, sim.dt, B, S, P, U, flags, 0, rec, nrec0, peaks, out, *no_events, 0.0,
+                  numba.get_num_threads())
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         assert np.all(out[:, 1] == 0) and np.all(out[:, 0] == n_steps), "batch stopped early"
         return wall / (k * n_steps) * 1e6, cpu / (k * n_steps) * 1e6
@@ -95,7 +99,8 @@ def batch_vs_single(n_aircraft: int, n_steps: int, repeats: int) -> dict:
 
     # compile / warm up
     run_batch(X0.copy(), step0, np.full(k, 10, dtype=np.int64), sim.dt, B, S, P, U, flags, 0, rec, nrec0,
-              peaks, out, *no_events)
+              peaks, out, *no_events, 0.0,
+                  numba.get_num_threads())
     single()
     rows = []
     for _ in range(repeats):

@@ -36,7 +36,11 @@ and stepped past, and after the launch each variant's own ``Simulation`` handles
 order (``Simulation.replay_contact_event``): the same events from the same states, the same
 steps taken from the same flags. A variant whose buffer fills up (``EVENT_BUFFER`` events in a
 chunk), or on a flooded runway (a touchdown there changes the state), stops at the event as
-before and the batch is relaunched. Every variant has a ``Simulation`` whose state vector and
+before and the batch is relaunched. The runner looks for a runway excursion every 0.1 s on the
+ground and the batch does not: a variant whose centre comes near a runway edge or end
+(``NEAR_EDGE_M``, checked at every recorded row) leaves the batch and is run afresh on the
+simulation path (``sweep.json``'s ``near_edge_variants``), so its excursion events are the
+runner's. Every variant has a ``Simulation`` whose state vector and
 peaks are views into the batch arrays, the telemetry table is built from exactly the rows each
 kernel call recorded (as ``RunRecorder.add_rows`` does) and the closing row and summary as
 ``RecordedRun.close`` does, so a variant's files are byte-identical to
@@ -60,19 +64,21 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import time
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
-from numba import njit, parallel_chunksize, prange
+from numba import get_num_threads, njit, parallel_chunksize, prange
 
 from . import telemetry
+from .conditions import RUNWAY_LENGTH_M, RUNWAY_WIDTH_M
 from .config import ConfigError
 from .metrics import METRIC_NAMES, response_metrics, settled_mean
 from .physics import layout as ix
-from .physics.kernel import record_width, run_batch
+from .physics.kernel import BLOCK_LANE_COST, record_width, run_batch
 from .recorder import json_safe
 from .runner import closing_rows, run_in_memory, run_scenario, save_run_inputs, summarize
 from .scenario import Scenario, load_scenario, scenario_from_dict
@@ -81,6 +87,14 @@ from .simulation import Simulation
 # Contact events per variant that the batch kernel keeps and steps past in one launch (a drop
 # test has a few per second; a variant stops at the next one when its buffer is full).
 EVENT_BUFFER = 16
+
+# The headless runner looks for a runway excursion every 0.1 s on the ground (Simulation.advance);
+# the batch does not. A variant whose centre comes within this distance of a runway edge or end
+# (plus what it could travel between two recorded rows: twice its speed, and
+# NEAR_EDGE_ACCEL_MPS2, times the interval) is taken out of the batch and run as the runner runs
+# it, so that its excursion events are the runner's.
+NEAR_EDGE_M = 2.0
+NEAR_EDGE_ACCEL_MPS2 = 50.0
 
 # Columns of metrics.csv after the variant, factor, strut and the swept parameters' values.
 METRIC_COLUMNS = METRIC_NAMES + ("settled_stroke_m",)
@@ -519,6 +533,18 @@ class _VariantRecorder:
         return np.concatenate(self._metric_parts)
 
 
+def _near_edge(rows: np.ndarray, x: np.ndarray, interval_s: float) -> bool:
+    """Whether the centre, at any of ``rows`` (kernel record rows: t, then the state) or at the
+    state ``x``, comes within ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s``
+    apart) of a runway edge or end: ahead of the threshold, past the far end or off a side."""
+    states = np.vstack([rows[:, 1:1 + x.shape[0]], x[None, :]])
+    pos_n, pos_e = states[:, ix.X_N], states[:, ix.X_E]
+    speed = np.sqrt(states[:, ix.U] ** 2 + states[:, ix.V] ** 2 + states[:, ix.W] ** 2)
+    room = np.minimum(np.minimum(pos_n, RUNWAY_LENGTH_M - pos_n), RUNWAY_WIDTH_M / 2 - np.abs(pos_e))
+    margin = NEAR_EDGE_M + 2.0 * speed * interval_s + 0.5 * NEAR_EDGE_ACCEL_MPS2 * interval_s ** 2
+    return not bool(np.all(room > margin))   # (a non-finite state is near, too)
+
+
 def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], None] | None,
                files: bool = True) -> dict:
     """All variants through ``run_batch`` at once (module docstring). Fills each variant's
@@ -568,20 +594,24 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     n_ev = ev_full.copy()
     n_chunks = -(-int(total.max()) // chunk)
     relaunches = 0
+    # variants near a runway edge leave the batch for the simulation path (NEAR_EDGE_M)
+    interval_s = every * dt
+    near = np.array([_near_edge(rec[0, :0], s.x, interval_s) for s in sims], dtype=bool)
     for c in range(n_chunks):
         targets = np.minimum(total, (c + 1) * chunk)
         n_rec0[:] = 0
         while True:   # relaunch until every variant has reached this chunk's end
             for k, s in enumerate(sims):
                 step0[k] = s.step
-                n_steps[k] = targets[k] - s.step if s.stopped_reason is None and s.step < targets[k] else 0
+                n_steps[k] = (targets[k] - s.step if s.stopped_reason is None and s.step < targets[k]
+                              and not near[k] else 0)
             if not n_steps.any():
                 break
             t0 = time.perf_counter()
             n_ev[:] = ev_full
-            with parallel_chunksize(1):  # hand variants to the cores one by one: costs differ
+            with parallel_chunksize(1):  # one core's share per iteration (kernel.plan_batch)
                 run_batch(X, step0, n_steps, dt, B, S, P, U, flags, every, rec, n_rec0, peaks, out,
-                          ev_step, ev_flags, ev_x, n_ev)
+                          ev_step, ev_flags, ev_x, n_ev, BLOCK_LANE_COST, get_num_threads())
             t1 = time.perf_counter()
             timing["kernel_wall_s"] += t1 - t0
             relaunches += 1
@@ -590,6 +620,9 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
                 for e in range(ev_full[k], n_ev[k]):   # the events the kernel stepped past, in order
                     s.replay_contact_event(ev_step[k, e], ev_x[k, e], ev_flags[k, e])
                 done, reason, nrec = (int(x) for x in out[k])
+                if _near_edge(rec[k, n_rec0[k]:nrec], s.x, interval_s):
+                    near[k] = True   # run again on the simulation path, below
+                    continue
                 if nrec > n_rec0[k]:   # this call's rows, with the mask from before its stop
                     recorders[k].add_rows(rec[k, n_rec0[k]:nrec], s.failures.failed_mask())
                 n_rec0[k] = nrec
@@ -607,15 +640,16 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
             progress(0.95 * (c + 1) / n_chunks)
     # the closing row and summary of RecordedRun.close; the kernel's time shared by steps
     t0 = time.perf_counter()
-    all_steps = max(1, sum(s.step for s in sims))
+    all_steps = max(1, sum(s.step for s, off in zip(sims, near) if not off))
     wall_s = t0 - wall0
-    for v, s, r in zip(variants, sims, recorders):
+    kept = [(v, s, r) for v, s, r, off in zip(variants, sims, recorders, near) if not off]
+    for v, s, r in kept:
         row = closing_rows(s, every)   # the one driver's closing row (runner.RunDriver.close)
         if row is not None:
             r.add_rows(row, s.failures.failed_mask())
     if files:
-        _append_telemetry(recorders, formatter)
-    for v, s, r in zip(variants, sims, recorders):
+        _append_telemetry([r for _v, _s, r in kept], formatter)
+    for v, s, r in kept:
         s.physics_wall_s = timing["kernel_wall_s"] * s.step / all_steps
         if files:
             (v.dir / "events.jsonl").write_text("".join(json.dumps(json_safe(ev)) + "\n" for ev in s.events))
@@ -624,7 +658,15 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
         sig = r.metric_signals()
         v.metrics = variant_metrics(v, strut, dict(zip(_SIGNALS, sig.T)))
     timing["finish_s"] = time.perf_counter() - t0
-    return {**timing, "relaunches": relaunches}
+    # the variants near a runway edge, from the start, as the runner runs them
+    moved = [v for v, off in zip(variants, near) if off]
+    if moved:
+        for v in moved:
+            if files:
+                shutil.rmtree(v.dir, ignore_errors=True)
+            v.sim = None
+        timing["kernel_wall_s"] += _run_simulations(moved, strut, None, files)["kernel_wall_s"]
+    return {**timing, "relaunches": relaunches, "near_edge_variants": [v.name for v in moved]}
 
 
 def _append_telemetry(recorders: list[_VariantRecorder], formatter: CsvFormatter) -> None:
@@ -656,7 +698,7 @@ def _run_simulations(variants: list[Variant], strut: str, progress: Callable[[fl
         physics_s += v.summary["physics_wall_s"]
         sig = {name: tel[col] for name, col in zip(_SIGNALS, _metric_sources(strut))}
         v.metrics = variant_metrics(v, strut, sig)
-    return {"kernel_wall_s": physics_s, "relaunches": None}
+    return {"kernel_wall_s": physics_s, "relaunches": None, "near_edge_variants": []}
 
 
 def _run_in_memory(scen: Scenario, progress: Callable[[float], None] | None,
@@ -769,9 +811,11 @@ def run_sweep(scenario_path: str | Path | Scenario, params: Sequence[str], facto
     else:
         timing = _run_simulations(variants, strut, progress, files)
     rows = []
+    moved = set(timing.get("near_edge_variants") or ())
     for v in variants:
+        path = "batch" if reason is None and v.name not in moved else "simulation"
         v.summary.update({"variant": v.name, "factor": v.factor, "params": v.values, "strut": strut,
-                          "metrics": v.metrics, "path": "batch" if reason is None else "simulation"})
+                          "metrics": v.metrics, "path": path})
         if files:
             (v.dir / "summary.json").write_text(json.dumps(json_safe(v.summary), indent=2) + "\n")
         rows.append({"variant": v.name, "factor": v.factor, "strut": strut, **v.values, **v.metrics})

@@ -70,24 +70,30 @@ def test_events_kept_by_the_kernel_give_the_same_files_as_stopping_there(tmp_pat
     """The batch kernel steps past contact changes and keeps them in an event buffer
     (``run_batch``): the files equal those of a kernel that stops at every event (a buffer of
     0) and of one whose buffer fills at once (1), and it relaunches fewer times. Eight
-    variants, so that they run as one block of the batch (fewer run one at a time)."""
+    variants, in one block of the batch (a lane cost of 0 puts every aircraft in a block) and
+    one at a time (a huge lane cost), which keep their events the same way."""
     import sim_core.sweep as sweep_mod
     sets = [("initial.wheel_height_m", 0.3), ("initial.sink_rate_mps", 1.5), ("duration_s", 2.5)]
     factors = [0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4]
     infos = {}
-    for size in (0, 1, sweep_mod.EVENT_BUFFER):
+    full = sweep_mod.EVENT_BUFFER
+    runs = [(0, 0.0), (1, 0.0), (full, 0.0), (full, 1e9), (0, 1e9)]
+    for size, lane_cost in runs:
         monkeypatch.setattr(sweep_mod, "EVENT_BUFFER", size)
-        run_sweep(SCEN / "rest.toml", MAINS_K, factors, tmp_path / f"b{size}", sets=sets)
-        infos[size] = json.loads((tmp_path / f"b{size}" / "sweep.json").read_text())
-    events = (tmp_path / "b0" / "f1" / "events.jsonl").read_text().splitlines()
+        monkeypatch.setattr(sweep_mod, "BLOCK_LANE_COST", lane_cost)
+        run_sweep(SCEN / "rest.toml", MAINS_K, factors, tmp_path / f"b{size}-{lane_cost:g}", sets=sets)
+        infos[size, lane_cost] = json.loads((tmp_path / f"b{size}-{lane_cost:g}" / "sweep.json").read_text())
+    ref = tmp_path / "b0-0"
+    events = (ref / "f1" / "events.jsonl").read_text().splitlines()
     assert sum('"liftoff"' in e for e in events) >= 2 and sum('"touchdown"' in e for e in events) >= 4
-    for size in (1, sweep_mod.EVENT_BUFFER):
-        for v in infos[0]["variants"]:
+    for size, lane_cost in runs[1:]:
+        for v in infos[0, 0.0]["variants"]:
             for name in ("telemetry.csv", "events.jsonl"):
-                assert ((tmp_path / f"b{size}" / v / name).read_bytes()
-                        == (tmp_path / "b0" / v / name).read_bytes()), (size, v, name)
-    assert infos[sweep_mod.EVENT_BUFFER]["relaunches"] < infos[1]["relaunches"] < infos[0]["relaunches"]
-    assert infos[sweep_mod.EVENT_BUFFER]["relaunches"] == 3   # one launch per second of the run
+                assert ((tmp_path / f"b{size}-{lane_cost:g}" / v / name).read_bytes()
+                        == (ref / v / name).read_bytes()), (size, lane_cost, v, name)
+    assert infos[full, 0.0]["relaunches"] < infos[1, 0.0]["relaunches"] < infos[0, 0.0]["relaunches"]
+    assert infos[full, 0.0]["relaunches"] == infos[full, 1e9]["relaunches"] == 3   # one launch per second
+    assert infos[0, 1e9]["relaunches"] == infos[0, 0.0]["relaunches"]   # a stop at every event either way
 
 
 def test_variants_of_different_durations_match_their_runs(tmp_path):
@@ -101,6 +107,31 @@ def test_variants_of_different_durations_match_their_runs(tmp_path):
         assert p.returncode == 0, p.stderr
         assert ((tmp_path / "sw" / row["variant"] / "telemetry.csv").read_bytes()
                 == (tmp_path / row["variant"] / "telemetry.csv").read_bytes())
+
+
+def test_variants_that_leave_the_runway_have_the_excursions_of_their_runs(tmp_path):
+    """The headless runner looks for a runway excursion every 0.1 s on the ground; a batch
+    variant that comes near an edge is run as ``python -m sim_core run`` runs it, so it has the
+    same overrun event and files. Rolling at 5, 10 and 20 m/s from 30 m before the far end for
+    4 s: the first stops short (and stays in the batch), the other two run off the end."""
+    sets = [("initial.x_m", 2470.0), ("initial.forward_speed_mps", 10.0), ("duration_s", 4.0)]
+    factors = [0.5, 1.0, 2.0]
+    run_sweep(SCEN / "rest.toml", ["initial.forward_speed_mps"], factors, tmp_path / "sw", sets=sets)
+    info = json.loads((tmp_path / "sw" / "sweep.json").read_text())
+    assert info["path"] == "batch" and info["near_edge_variants"] == ["f1", "f2"]
+    overruns = {}
+    for factor, v in zip(factors, info["variants"]):
+        p = cli("run", SCEN / "rest.toml", "--out", tmp_path / v, "--quiet",
+                *[a for k, val in sets[:1] + sets[2:] for a in ("--set", f"{k}={val}")],
+                "--set", f"initial.forward_speed_mps={10.0 * factor}")
+        assert p.returncode == 0, p.stderr
+        for name in ("telemetry.csv", "events.jsonl"):
+            assert (tmp_path / "sw" / v / name).read_bytes() == (tmp_path / v / name).read_bytes(), (v, name)
+        events = [json.loads(line) for line in (tmp_path / v / "events.jsonl").read_text().splitlines()]
+        overruns[v] = [e for e in events if e["type"] == "excursion" and e["where"] == "overrun"]
+        summary = json.loads((tmp_path / "sw" / v / "summary.json").read_text())
+        assert summary["path"] == ("simulation" if v in info["near_edge_variants"] else "batch")
+    assert not overruns["f0.5"] and len(overruns["f1"]) == 1 and len(overruns["f2"]) == 1
 
 
 @pytest.fixture(scope="module")

@@ -799,20 +799,88 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
             done[k] = n_steps[k]
 
 
+# The batch planner's weight of one lane of a block against one aircraft run alone, per step:
+# measured 0.66 in one thread and 0.55 with both cores busy, in a 100-variant drop-test sweep
+# (docs/speed.md). It only decides how the aircraft are split into blocks and single aircraft
+# and these among the cores; the results do not depend on it.
+BLOCK_LANE_COST = 0.55
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def plan_batch(steps, n_threads, lane_cost):
+    """How ``run_batch`` shares out aircraft whose steps to take are ``steps`` (in order, all
+    > 0) among ``n_threads`` cores: the first ``n_blocks`` x ``BATCH_BLOCK`` of them (or all,
+    the last block partial) run in blocks, the rest one by one. The items (blocks 0 ..
+    n_blocks - 1, then the single aircraft) are dealt largest first to the least loaded core
+    (a block costs ``BATCH_BLOCK`` x ``lane_cost`` lane-steps of its longest lane, used or
+    not; an aircraft alone its steps; of equally loaded cores, the one with fewer items), for each number of blocks from all of them down to a few
+    blocks' worth of single aircraft per core; the split with the least loaded busiest core wins
+    (more blocks on a tie). Returns (n_blocks, items core by core, core c's items in
+    ``order[start[c]:start[c + 1]]``)."""
+    n = steps.shape[0]
+    full = n // _BLK
+    top = (n + _BLK - 1) // _BLK
+    low = max(0, full - 4 * n_threads)
+    best = np.inf
+    n_blocks = top
+    order = np.empty(0, dtype=np.int64)
+    start = np.zeros(n_threads + 1, dtype=np.int64)
+    for nb in range(top, low - 1, -1):
+        in_blocks = min(n, nb * _BLK)
+        n_items = nb + n - in_blocks
+        cost = np.empty(n_items)
+        for b in range(nb):
+            longest = 0
+            for q in range(b * _BLK, min(n, (b + 1) * _BLK)):
+                longest = max(longest, steps[q])
+            cost[b] = lane_cost * _BLK * longest
+        for q in range(in_blocks, n):
+            cost[nb + q - in_blocks] = steps[q]
+        by_cost = np.argsort(-cost)
+        load = np.zeros(n_threads)
+        counts = np.zeros(n_threads, dtype=np.int64)
+        core = np.empty(n_items, dtype=np.int64)
+        for q in range(n_items):
+            c = 0   # the least loaded core; of equal ones, the one with the fewest items
+            for c2 in range(1, n_threads):
+                if load[c2] < load[c] or (load[c2] == load[c] and counts[c2] < counts[c]):
+                    c = c2
+            load[c] += cost[by_cost[q]]
+            counts[c] += 1
+            core[by_cost[q]] = c
+        span = load.max()
+        if span < best * (1.0 - 1e-9):
+            best = span
+            n_blocks = nb
+            start = np.zeros(n_threads + 1, dtype=np.int64)
+            for c in range(n_threads):
+                start[c + 1] = start[c] + counts[c]
+            fill = start[:n_threads].copy()
+            order = np.empty(n_items, dtype=np.int64)
+            for q in range(n_items):   # largest first within a core
+                item = by_cost[q]
+                order[fill[core[item]]] = item
+                fill[core[item]] += 1
+    return n_blocks, order, start
+
+
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out, ev_step,
-              ev_flags, ev_x, n_ev):
+              ev_flags, ev_x, n_ev, lane_cost, n_threads):
     """``run_aircraft`` for a batch: aircraft k uses row k of every array and writes (steps taken,
     stop reason, rows recorded) into ``out[k]``; each aircraft's results are those of
     ``run_aircraft``. Contact events need not stop an aircraft: up to ``ev_step.shape[1]`` of
     them (fewer when ``n_ev[k]`` starts above 0; none with a buffer of width 0) are kept in
     ``ev_step[k, e]`` (the step), ``ev_flags[k, e]`` (the new contact flags) and ``ev_x[k, e]``
     (the state at that step), counted in ``n_ev[k]``, and ``flags_prev[k]`` ends with the flags
-    of the last one (``_run_block``); the aircraft stops at the next event once its buffer is
-    full (and always in the one-aircraft path). The aircraft with steps to take are copied, ``BATCH_BLOCK`` at a time,
-    into the kernel's layout (aircraft last) and advanced together (``_run_block``); a remainder
-    too small to fill a quarter of a block runs one aircraft at a time. Blocks and single
-    aircraft are shared among all cores."""
+    of the last one (``_run_block``, ``_run_single``); the aircraft stops at the next event once
+    its buffer is full. The aircraft with steps to take are copied, ``BATCH_BLOCK`` at a time,
+    into the kernel's layout (aircraft last) and advanced together (``_run_block``), or run one
+    at a time where that balances the cores better (``plan_batch``, with ``lane_cost`` the cost
+    of a block's lane against an aircraft alone: ``BLOCK_LANE_COST``; 0 puts every aircraft in
+    a block, a huge value none) among ``n_threads`` cores (``numba.get_num_threads()``: read
+    from compiled code, it would keep the function out of the cache); each core takes its own
+    share of blocks and single aircraft. The results do not depend on the plan."""
     K = X.shape[0]
     todo = np.empty(K, dtype=np.int64)   # aircraft with steps to take; the others are done
     n_todo = 0
@@ -824,23 +892,69 @@ def run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
             out[a, 0] = 0
             out[a, 1] = ix.STOP_DONE
             out[a, 2] = n_rec0[a]
-    n_blocks = n_todo // _BLK
-    rest = n_todo - n_blocks * _BLK
-    if rest >= _BLK // 4:
-        n_blocks += 1
-        rest = 0
-    for item in prange(n_blocks + rest):
-        if item < n_blocks:
-            first = item * _BLK
-            _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
-                         todo[first:min(n_todo, first + _BLK)], ev_step, ev_flags, ev_x, n_ev)
-        else:
-            a = todo[n_blocks * _BLK + item - n_blocks]
-            done, reason, nrec = run_aircraft(X[a], step0[a], n_steps[a], dt, B[a], S[a], P[a], U[a],
-                                              flags_prev[a], rec_every, rec[a], n_rec0[a], peaks[a])
-            out[a, 0] = done
-            out[a, 1] = reason
-            out[a, 2] = nrec
+    todo = todo[:n_todo]
+    if n_todo == 0:
+        return
+    n_blocks, order, start = plan_batch(n_steps[todo], n_threads, lane_cost)
+    in_blocks = min(n_todo, n_blocks * _BLK)
+    for c in prange(n_threads):
+        for q in range(start[c], start[c + 1]):
+            item = order[q]
+            if item < n_blocks:
+                first = item * _BLK
+                _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks,
+                             out, todo[first:min(n_todo, first + _BLK)], ev_step, ev_flags, ev_x, n_ev)
+            else:
+                a = todo[in_blocks + item - n_blocks]
+                done, reason, nrec = _run_single(X[a], step0[a], n_steps[a], dt, B[a], S[a], P[a], U[a],
+                                                 flags_prev[a], rec_every, rec[a], n_rec0[a], peaks[a],
+                                                 ev_step[a], ev_flags[a], ev_x[a], n_ev, a)
+                out[a, 0] = done
+                out[a, 1] = reason
+                out[a, 2] = nrec
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _run_single(x, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, ev_step,
+                ev_flags, ev_x, n_ev, a):
+    """``run_aircraft`` for aircraft ``a`` of a batch, keeping its contact events in its
+    buffer (``ev_step``, ``ev_flags``, ``ev_x``: its rows) while there is room, as a block lane
+    does: at an event the loop stops before the step, the event is kept, ``flags_prev`` takes
+    the new flags and the loop goes on from that step (the same operations on the same state,
+    so the same bytes as a lane that steps past it)."""
+    nx = x.shape[0]
+    ns = S.shape[0]
+    nf = ns + P.shape[0]
+    X = x.reshape((nx, 1))
+    Bl, Sl = extended_params(B, S)
+    Pl = np.ascontiguousarray(P).reshape((P.shape[0], P.shape[1], 1))
+    Ul = np.ascontiguousarray(U).reshape((U.shape[0], 1))
+    rec3 = rec.reshape((1, rec.shape[0], rec.shape[1]))
+    flags = np.zeros((nf, 1), dtype=np.int64)
+    scratch = (np.empty((nx, 1)), np.empty((nx, 1)), np.empty((nx, 1)), np.empty((nx, 1)),
+               np.empty((nx, 1)), np.empty((nx, 1)), np.zeros((ns, ix.N_STRUT_DIAG, 1)),
+               np.zeros((ns, ix.N_STRUT_DIAG, 1)), np.zeros((ix.N_GLOBAL_DIAG, 1)),
+               np.zeros((ix.N_GLOBAL_DIAG, 1)))
+    flags_tmp = np.zeros((nf, 1), dtype=np.int64)
+    pmax = np.zeros((6, 1))
+    done = 0
+    nrec = n_rec0
+    while True:
+        d, reason, nrec = _run_lane(X, step0 + done, n_steps - done, dt, Bl, Sl, Pl, Ul, flags_prev, rec_every,
+                                    rec3, nrec, peaks, scratch[0], scratch[1], scratch[2], scratch[3],
+                                    scratch[4], scratch[5], scratch[6], scratch[7], scratch[8], scratch[9],
+                                    flags, flags_tmp, pmax)
+        done += d
+        e = n_ev[a]
+        if (reason != ix.STOP_WOW and reason != ix.STOP_STRUCT) or e >= ev_step.shape[0]:
+            return done, reason, nrec
+        ev_step[e] = step0 + done
+        for j in range(nf):
+            ev_flags[e, j] = flags[j, 0]
+            flags_prev[j] = flags[j, 0]
+        for j in range(nx):
+            ev_x[e, j] = x[j]
+        n_ev[a] = e + 1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -907,8 +1021,9 @@ def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
         for j in range(nf):   # the flags of the events kept in the buffer
             flags_prev[a, j] = Fb[j, k]
         if reason[k] == -1:   # the block stopped with few lanes going: finish this one alone
-            d2, r2, nrec2 = run_aircraft(X[a], step0[a] + done[k], n_steps[a] - done[k], dt, B[a], S[a],
-                                         P[a], U[a], flags_prev[a], rec_every, rec[a], nr[k], peaks[a])
+            d2, r2, nrec2 = _run_single(X[a], step0[a] + done[k], n_steps[a] - done[k], dt, B[a], S[a],
+                                        P[a], U[a], flags_prev[a], rec_every, rec[a], nr[k], peaks[a],
+                                        ev_step[a], ev_flags[a], ev_x[a], n_ev, a)
             done[k] += d2
             reason[k] = r2
             nr[k] = nrec2
