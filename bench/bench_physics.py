@@ -78,12 +78,13 @@ def batch_vs_single(n_aircraft: int, n_steps: int, repeats: int) -> dict:
                  np.zeros((k, 0, X0.shape[1])), np.zeros(k, dtype=np.int64))
 
     # a lane cost of 0: every aircraft in a block (the planner might run a few alone, and this
-    # figure is the block kernel's)
-    def batch():
+    # figure is the block kernel's); on all cores, or on one (the lanes' own cost, without what
+    # two busy cores of a shared machine cost each other)
+    def batch(n_threads=numba.get_num_threads()):
         X = X0.copy()
         w0, c0 = time.perf_counter(), time.process_time()
         run_batch(X, step0, steps, sim.dt, B, S, P, U, flags, 0, rec, nrec0, peaks, out, *no_events, 0.0,
-                  numba.get_num_threads())
+                  n_threads)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         assert np.all(out[:, 1] == 0) and np.all(out[:, 0] == n_steps), "batch stopped early"
         return wall / (k * n_steps) * 1e6, cpu / (k * n_steps) * 1e6
@@ -99,15 +100,16 @@ def batch_vs_single(n_aircraft: int, n_steps: int, repeats: int) -> dict:
 
     # compile / warm up
     run_batch(X0.copy(), step0, np.full(k, 10, dtype=np.int64), sim.dt, B, S, P, U, flags, 0, rec, nrec0,
-              peaks, out, *no_events, 0.0,
-                  numba.get_num_threads())
+              peaks, out, *no_events, 0.0, numba.get_num_threads())
     single()
     rows = []
     for _ in range(repeats):
         bw, bc = batch()
         sw, sc = single()
+        _w1, bc1 = batch(1)
         rows.append({"batch_wall_us": bw, "batch_cpu_us": bc, "single_wall_us": sw, "single_cpu_us": sc,
-                     "ratio_cpu": bc / sc, "ratio_wall_per_core": bw * (os.cpu_count() or 1) / sw})
+                     "ratio_cpu": bc / sc, "ratio_wall_per_core": bw * (os.cpu_count() or 1) / sw,
+                     "batch1_cpu_us": bc1, "ratio_cpu_1": bc1 / sc})
     return {key: statistics.median(r[key] for r in rows) for key in rows[0]} | {"n": repeats}
 
 
@@ -184,6 +186,8 @@ def main(argv=None) -> int:
     print(f"    per aircraft-step per core / single step: {batch['ratio_cpu']:.2f} (CPU), "
           f"{batch['ratio_wall_per_core']:.2f} (wall x cores)   (target <= 0.5)   "
           f"{'OK' if batch['ratio_cpu'] <= 0.5 else 'ABOVE TARGET'}")
+    print(f"    the same batch on one core: {batch['batch1_cpu_us']:.3f} us CPU per aircraft-step, "
+          f"{batch['ratio_cpu_1']:.2f} of the single step (the lanes' own cost)")
     if js:
         jmed = statistics.median(js)
         ratio = statistics.median(pair)
