@@ -562,6 +562,20 @@ def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_,
     by part: one loop over the lanes per part (the arithmetic ones vectorise), intermediate
     values in ``W``; the same operations in the same order per lane. ``thr[k]``: 1 if a
     threshold is exceeded."""
+    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, True)
+
+
+@njit(**_NORC)
+def eval_block_stage(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_):
+    """``eval_block`` without the diagnostics (RK4's stages 2-4, as ``eval_one_stage``): the same
+    ``dX``; the flags, thresholds and diagnostics are not filled (``dS``'s weight on wheels
+    is)."""
+    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, False)
+
+
+@njit(**_LANE)
+def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, diag):
+    """The body of ``eval_block`` (``diag``: a constant, as in ``eval_lane``)."""
     # the same arrays with the lane count as a compile-time constant (see BATCH_BLOCK)
     X = reshape_unchecked(X_, (X_.shape[0], _BLK), (_BLK * 8, 8))
     B = reshape_unchecked(B_, (B_.shape[0], _BLK), (_BLK * 8, 8))
@@ -609,7 +623,7 @@ def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_,
             sfx, sfy, sfz, smx, smy, smz = strut_core(
                 S, i, k, X, off, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k],
                 W[8, k], B, U, X[ix.GEAR, k] >= 0.999, W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k],
-                W[W_FIMP, k], W[W_FPN, k], dX, dS, True)
+                W[W_FIMP, k], W[W_FPN, k], dX, dS, diag)
             W[W_G, k] += sfx
             W[W_G + 1, k] += sfy
             W[W_G + 2, k] += sfz
@@ -619,11 +633,12 @@ def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_,
             if S[i, ix.SP_ATTACHED, k] > 0.5:
                 W[W_MASS, k] += S[i, ix.SP_M2, k]
             wow = dS[i, ix.D_WOW, k] > 0.5
-            flags[i, k] = 1 if wow else 0
             if wow:
                 W[W_WOW, k] = 1.0
-            if over_threshold(S, i, k, dS):
-                thr[k] = 1
+            if diag:
+                flags[i, k] = 1 if wow else 0
+                if over_threshold(S, i, k, dS):
+                    thr[k] = 1
     n_skip = 0
     for k in range(m):
         for c in range(6):
@@ -633,9 +648,10 @@ def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_,
         W[W_SKIP, k] = 1.0 if skip else 0.0
         n_skip += 1 if skip else 0
     if n_skip == m:
-        for j in range(npts):
-            for k in range(m):
-                flags[ns + j, k] = 0
+        if diag:
+            for j in range(npts):
+                for k in range(m):
+                    flags[ns + j, k] = 0
     else:
         for j in range(npts):
             for k in range(m):
@@ -644,7 +660,8 @@ def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_,
                     W[5, k], W[6, k], W[7, k], W[8, k], X[ix.X_D, k], X[ix.U, k], X[ix.V, k], X[ix.W, k],
                     X[ix.P, k], X[ix.Q, k], X[ix.R, k])
                 if W[W_SKIP, k] > 0.5:
-                    flags[ns + j, k] = 0
+                    if diag:
+                        flags[ns + j, k] = 0
                 else:
                     W[W_F, k] += cfx
                     W[W_F + 1, k] += cfy
@@ -652,16 +669,18 @@ def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_,
                     W[W_F + 3, k] += cmx
                     W[W_F + 4, k] += cmy
                     W[W_F + 5, k] += cmz
-                    flags[ns + j, k] = 1 if touching else 0
-                    if touching:
-                        W[W_NTOUCH, k] += 1.0
+                    if diag:
+                        flags[ns + j, k] = 1 if touching else 0
+                        if touching:
+                            W[W_NTOUCH, k] += 1.0
     for k in range(m):
         rigid_body(X, B, U, k, dX, W[W_F, k], W[W_F + 1, k], W[W_F + 2, k], W[W_F + 3, k],
                    W[W_F + 4, k], W[W_F + 5, k], W[W_MASS, k], W[W_VEN, k], W[W_VEE, k], W[W_VED, k],
                    W[W_WOW, k] > 0.5)
-        global_diagnostics(dX, dG, k, W[W_G, k], W[W_G + 1, k], W[W_G + 2, k], W[W_G + 3, k],
-                           W[W_G + 4, k], W[W_G + 5, k], W[W_NTOUCH, k], W[W_THRUST, k], W[W_ALPHA, k],
-                           W[W_BETA, k], W[W_V, k], W[W_RHO, k])
+        if diag:
+            global_diagnostics(dX, dG, k, W[W_G, k], W[W_G + 1, k], W[W_G + 2, k], W[W_G + 3, k],
+                               W[W_G + 4, k], W[W_G + 5, k], W[W_NTOUCH, k], W[W_THRUST, k],
+                               W[W_ALPHA, k], W[W_BETA, k], W[W_V, k], W[W_RHO, k])
 
 
 @njit(**_NORC)
@@ -764,15 +783,15 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
             for k in range(m):
                 x_prev[j, k] = X[j, k]
                 xt[j, k] = X[j, k] + half * k1[j, k]
-        eval_block(xt_, T, half, B, S, P, U, pmax, k2_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
+        eval_block_stage(xt_, T, half, B, S, P, U, pmax, k2_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
         for j in range(nx):
             for k in range(m):
                 xt[j, k] = X[j, k] + half * k2[j, k]
-        eval_block(xt_, T, half, B, S, P, U, pmax, k3_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
+        eval_block_stage(xt_, T, half, B, S, P, U, pmax, k3_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
         for j in range(nx):
             for k in range(m):
                 xt[j, k] = X[j, k] + dt * k3[j, k]
-        eval_block(xt_, T, dt, B, S, P, U, pmax, k4_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
+        eval_block_stage(xt_, T, dt, B, S, P, U, pmax, k4_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
         for k in range(m):
             total[k] = 0.0
         for j in range(nx):
