@@ -819,10 +819,10 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
 
 
 # The batch planner's weight of one lane of a block against one aircraft run alone, per step:
-# measured 0.66 in one thread and 0.55 with both cores busy, in a 100-variant drop-test sweep
+# measured 0.43 in one thread and 0.39 with both cores busy, in a 100-variant drop-test sweep
 # (docs/speed.md). It only decides how the aircraft are split into blocks and single aircraft
 # and these among the cores; the results do not depend on it.
-BLOCK_LANE_COST = 0.55
+BLOCK_LANE_COST = 0.4
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
