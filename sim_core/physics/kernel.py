@@ -23,7 +23,8 @@ block together, stage by stage, with one loop over the lanes around each part (k
 aerodynamics, each strut, each structure point, rigid body, RK4 sums), so that the compiler
 vectorises those loops (4 lanes per AVX2 instruction here). Only aircraft with steps to take get
 a lane, and a block whose lanes have mostly stopped (events) hands the last few to the
-one-aircraft loop, so idle lanes cost little. The transcendental functions (``atan2``, ``asin``,
+one-aircraft loop, so idle lanes cost little. ``plan_batch`` decides which aircraft run in
+blocks and which alone, and shares them out so that the cores finish together. The transcendental functions (``atan2``, ``asin``,
 ``exp``, ``sin``, ``cos``, ``pow``) sit in loops of their own (``aero_angles``, ``isa_density``,
 ``strut_turn``), so the arithmetic loops have no calls. Both paths call the same physics
 functions in the same order with the same operations, and nothing is compiled with fastmath, so
