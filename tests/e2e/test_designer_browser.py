@@ -75,7 +75,8 @@ def test_sweep_overlays_variants_with_metrics(station, browser):
     page = open_designer(browser, station, "Run")
     page.get_by_text("Sweep", exact=True).click()
     page.get_by_role("button", name="Run sweep").click()
-    wait_for_run(page, view, lambda: bool(view.sweep_results))
+    # the first sweep of a fresh install compiles the batch kernel (about 95 s here, once)
+    wait_for_run(page, view, lambda: bool(view.sweep_results), timeout_s=400.0)
     assert [n for n, _t in view.sweep_results] == ["x0.75", "x1", "x1.25"]
     assert view.gui_metrics.content.count("| x") == 3
     # a stiffer main spring compresses less: the settled left |ZaZw| grows with the factor
