@@ -533,6 +533,12 @@ class _VariantRecorder:
         return np.concatenate(self._metric_parts)
 
 
+def batch_kernel_loaded() -> bool:
+    """Whether this process has the batch kernel compiled or loaded from numba's cache already
+    (the first sweep after an install compiles it: a minute or two)."""
+    return bool(run_batch.signatures)
+
+
 def _near_edge(rows: np.ndarray, x: np.ndarray, interval_s: float) -> bool:
     """Whether the centre, at any of ``rows`` (kernel record rows: t, then the state) or at the
     state ``x``, comes within ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s``

@@ -162,3 +162,31 @@ def test_designer_runs_take_the_runway_surface_and_the_brakes(tmp_path):
         assert "0..6" in view.gui_status.content
     finally:
         srv.stop()
+
+
+def test_a_sweep_says_it_is_running_and_that_a_first_one_may_compile(tmp_path, monkeypatch):
+    """While a sweep runs, the status says so; before the batch kernel exists in this process,
+    it also warns that the first sweep may compile it (a minute or two on a fresh install)."""
+    import viser
+    import sim_core.sweep
+    from support import free_port
+    from conftest import SCENARIOS
+    from sim_core.scenario import load_scenario
+    from station.designer import DesignerView
+    seen = []
+
+    def fake_sweep(*args, **kw):
+        seen.append(view.gui_status.content)
+        return []
+    monkeypatch.setattr(sim_core.sweep, "run_sweep", fake_sweep)
+    srv = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        view = DesignerView(srv, load_scenario(SCENARIOS / "rest.toml"), tmp_path / "studies")
+        view.gui_sweep_factors.value = "0.75, 1, 1.25"
+        for compiled in (False, True):
+            monkeypatch.setattr(sim_core.sweep, "batch_kernel_loaded", lambda compiled=compiled: compiled)
+            view._work(sweep=True)
+        assert seen[0].startswith("sweep of 3 variants running") and "compile" in seen[0]
+        assert seen[1] == "sweep of 3 variants running"
+    finally:
+        srv.stop()
