@@ -492,12 +492,15 @@ class _VariantRecorder:
         self._last: np.ndarray | None = None
         self._last_raw: tuple[np.ndarray, Any] | None = None   # (row, mask) of a last row not yet tabled
 
-    def add_rows(self, rows: np.ndarray, failed_mask) -> None:
-        if not self.files and rows.shape[0] and np.all(np.abs(rows) < telemetry.FINITE_TABLE_BOUND):
-            # only the metrics' columns (the same values); every table row would be finite, so
-            # none would be dropped; the last row is tabled only if asked for (last_row)
-            self._metric_parts.append(telemetry.table_columns(rows, self.sim.strut_names, self.elev,
-                                                              self._metric_names))
+    def add_rows(self, rows: np.ndarray, failed_mask, metric_cols: np.ndarray | None = None) -> None:
+        """``rows``: one kernel call's record rows. ``metric_cols``: with no files written, their
+        metrics' columns when every value of ``rows`` is below ``FINITE_TABLE_BOUND``
+        (``_launch_metric_columns``), so that no telemetry row would be dropped as non-finite."""
+        if metric_cols is not None:
+            assert not self.files and metric_cols.shape == (rows.shape[0], len(self._metric_names))
+            # only the metrics' columns (the same values); the last row is tabled only if asked
+            # for (last_row)
+            self._metric_parts.append(np.array(metric_cols))
             self._last_raw = (rows[-1:].copy(), np.array(failed_mask, copy=True))
             return
         tab = telemetry.table(rows, self.sim.strut_names, failed_mask, self.elev)
@@ -539,16 +542,49 @@ def batch_kernel_loaded() -> bool:
     return bool(run_batch.signatures)
 
 
-def _near_edge(rows: np.ndarray, x: np.ndarray, interval_s: float) -> bool:
-    """Whether the centre, at any of ``rows`` (kernel record rows: t, then the state) or at the
-    state ``x``, comes within ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s``
-    apart) of a runway edge or end: ahead of the threshold, past the far end or off a side."""
-    states = np.vstack([rows[:, 1:1 + x.shape[0]], x[None, :]])
-    pos_n, pos_e = states[:, ix.X_N], states[:, ix.X_E]
-    speed = np.sqrt(states[:, ix.U] ** 2 + states[:, ix.V] ** 2 + states[:, ix.W] ** 2)
-    room = np.minimum(np.minimum(pos_n, RUNWAY_LENGTH_M - pos_n), RUNWAY_WIDTH_M / 2 - np.abs(pos_e))
-    margin = NEAR_EDGE_M + 2.0 * speed * interval_s + 0.5 * NEAR_EDGE_ACCEL_MPS2 * interval_s ** 2
-    return not bool(np.all(room > margin))   # (a non-finite state is near, too)
+def _near_edge(rec: np.ndarray, which: np.ndarray, first: np.ndarray, last: np.ndarray, X: np.ndarray,
+               interval_s: float) -> np.ndarray:
+    """For each variant ``k = which[q]``: whether its centre, at any of its kernel record rows
+    ``rec[k, first[q]:last[q]]`` (t, then the state) or at its state ``X[k]``, comes within
+    ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s`` apart) of a runway edge or end:
+    ahead of the threshold, past the far end or off a side. All variants in one pass."""
+    nx = X.shape[1]
+    n_rows = int(last.max()) if last.size else 0
+    # the rows of every variant, then its state as one more row; rows outside first..last are
+    # another launch's or not written (any value: masked out below)
+    states = np.concatenate([rec[which, :n_rows, 1:1 + nx], X[which, None, :]], axis=1)
+    r = np.arange(n_rows + 1)
+    valid = ((r[None, :] >= first[:, None]) & (r[None, :] < last[:, None])) | (r[None, :] == n_rows)
+    with np.errstate(all="ignore"):
+        pos_n, pos_e = states[..., ix.X_N], states[..., ix.X_E]
+        speed = np.sqrt(states[..., ix.U] ** 2 + states[..., ix.V] ** 2 + states[..., ix.W] ** 2)
+        room = np.minimum(np.minimum(pos_n, RUNWAY_LENGTH_M - pos_n), RUNWAY_WIDTH_M / 2 - np.abs(pos_e))
+        margin = NEAR_EDGE_M + 2.0 * speed * interval_s + 0.5 * NEAR_EDGE_ACCEL_MPS2 * interval_s ** 2
+        clear = room > margin   # (a non-finite state is near, too)
+    return np.any(valid & ~clear, axis=1)
+
+
+def _launch_metric_columns(rec: np.ndarray, which: np.ndarray, first: np.ndarray, last: np.ndarray,
+                           strut_names, names) -> tuple[np.ndarray, np.ndarray]:
+    """A metrics-only sweep's columns ``names`` (``telemetry.table_columns``, elementwise, so
+    the same values as one call per variant) of every variant ``k = which[q]``'s rows of this
+    launch, ``rec[k, first[q]:last[q]]``, in one pass: (columns (len(which), rows, len(names)),
+    whether every value of those rows is below ``telemetry.FINITE_TABLE_BOUND``)."""
+    assert "alt_m" not in names, "the variants' runway elevations are not passed"
+    if which.size == rec.shape[0]:   # every variant launched, the usual case: a view, not a copy
+        rows = rec
+        n_rows = rec.shape[1]
+    else:
+        n_rows = int(last.max()) if last.size else 0
+        rows = rec[which, :n_rows]
+    r = np.arange(n_rows)
+    valid = (r[None, :] >= first[:, None]) & (r[None, :] < last[:, None])
+    bound = telemetry.FINITE_TABLE_BOUND
+    with np.errstate(all="ignore"):   # rows outside first..last may hold anything
+        # every |value| < bound (a NaN fails both tests, as it fails |NaN| < bound)
+        small = (rows.max(axis=2) < bound) & (rows.min(axis=2) > -bound)
+        cols = telemetry.table_columns(rows.reshape(-1, rows.shape[2]), strut_names, 0.0, names)
+    return cols.reshape(len(which), n_rows, len(names)), np.all(small | ~valid, axis=1)
 
 
 def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], None] | None,
@@ -602,7 +638,9 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     relaunches = 0
     # variants near a runway edge leave the batch for the simulation path (NEAR_EDGE_M)
     interval_s = every * dt
-    near = np.array([_near_edge(rec[0, :0], s.x, interval_s) for s in sims], dtype=bool)
+    every_variant = np.arange(n)
+    near = _near_edge(rec, every_variant, n_rec0, n_rec0, X, interval_s)
+    metric_names = _metric_sources(strut)
     for c in range(n_chunks):
         targets = np.minimum(total, (c + 1) * chunk)
         n_rec0[:] = 0
@@ -621,16 +659,25 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
             t1 = time.perf_counter()
             timing["kernel_wall_s"] += t1 - t0
             relaunches += 1
-            for k in np.flatnonzero(n_steps):
+            # every launched variant's rows at once: the runway edges, and the metrics' columns
+            launched = np.flatnonzero(n_steps)
+            first, last = n_rec0[launched], out[launched, 2]
+            near_now = _near_edge(rec, launched, first, last, X, interval_s)
+            if not files:
+                cols, small = _launch_metric_columns(rec, launched, first, last, sims[0].strut_names,
+                                                     metric_names)
+            for q, k in enumerate(launched):
                 s = sims[k]
                 for e in range(ev_full[k], n_ev[k]):   # the events the kernel stepped past, in order
                     s.replay_contact_event(ev_step[k, e], ev_x[k, e], ev_flags[k, e])
                 done, reason, nrec = (int(x) for x in out[k])
-                if _near_edge(rec[k, n_rec0[k]:nrec], s.x, interval_s):
+                if near_now[q]:
                     near[k] = True   # run again on the simulation path, below
                     continue
                 if nrec > n_rec0[k]:   # this call's rows, with the mask from before its stop
-                    recorders[k].add_rows(rec[k, n_rec0[k]:nrec], s.failures.failed_mask())
+                    a = int(n_rec0[k])
+                    mc = cols[q, a:nrec] if not files and small[q] else None
+                    recorders[k].add_rows(rec[k, a:nrec], s.failures.failed_mask(), mc)
                 n_rec0[k] = nrec
                 s.step += done
                 if reason != ix.STOP_DONE:

@@ -96,6 +96,25 @@ def test_events_kept_by_the_kernel_give_the_same_files_as_stopping_there(tmp_pat
     assert infos[0, 1e9]["relaunches"] == infos[0, 0.0]["relaunches"]   # a stop at every event either way
 
 
+def test_metrics_only_equals_the_full_sweep_across_relaunches(tmp_path, monkeypatch):
+    """A metrics-only sweep takes its metrics' columns of all variants' rows of a launch at once
+    (``sweep._launch_metric_columns``): with a kernel that stops at every contact event (a buffer
+    of 0: relaunches within a chunk, so a variant's rows of a launch start part-way) and variants
+    that end in different chunks, its metrics.csv is the full sweep's byte for byte."""
+    import sim_core.sweep as sweep_mod
+    monkeypatch.setattr(sweep_mod, "EVENT_BUFFER", 0)
+    sets = [("initial.wheel_height_m", 0.3), ("initial.sink_rate_mps", 1.5), ("duration_s", 2.5)]
+    factors = [0.35, 0.7, 1.0]
+    for only in (False, True):
+        run_sweep(SCEN / "rest.toml", ["duration_s"], factors, tmp_path / str(only), sets=sets, metrics_only=only)
+    info = json.loads((tmp_path / "True" / "sweep.json").read_text())
+    assert info["relaunches"] > 3 * 2   # more than one launch per second of the longest variant
+    assert (tmp_path / "True" / "metrics.csv").read_bytes() == (tmp_path / "False" / "metrics.csv").read_bytes()
+    rows = read_metrics(tmp_path / "True" / "metrics.csv")
+    # the variants' metrics differ (each its own rows), beyond the swept duration itself
+    assert len({tuple(v for k, v in r.items() if k not in ("variant", "factor", "duration_s")) for r in rows}) == 3
+
+
 def test_variants_of_different_durations_match_their_runs(tmp_path):
     """Sweeping duration_s gives variants that end in different chunks of one batch."""
     sets = [("initial.wheel_height_m", 0.3), ("initial.sink_rate_mps", 1.5), ("duration_s", 2.0)]
