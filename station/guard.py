@@ -40,8 +40,9 @@ has not entered the token is dropped and the client told so; each screen gets a 
 field for the token (wrong tokens slowed to one try a second).
 
 Drops are logged at most once a second per server; ``Guard.counts`` (by reason) and
-``Guard.take_rate_limited()`` (new rate-limit drops since the last call) let the station record
-them as an event. The guard relies on viser internals; ``check_viser()`` verifies all of them and
+``Guard.take_rate_limited()`` (new rate-limit drops since the last call; by client:
+``take_rate_limited_by_client``) let the station record them as an event, in a classroom on the
+seat of the client that sent them. The guard relies on viser internals; ``check_viser()`` verifies all of them and
 ``install`` raises ``GuardUnavailable`` with the missing names at start-up rather than running
 unguarded (tests/test_guard_ws.py pins it).
 """
@@ -242,8 +243,10 @@ class Guard:
         self.token: str | None = None
         self.refused_tokens = 0
         # called (viser's event-loop thread, at most once a second) with the rate-limit drops
-        # since the last call: the station records them as an event
+        # since the last call and the same drops by client ({client id: count}): the station
+        # records them as an event, in a classroom on the sim thread of the client's seat
         self.on_rate_limited = None
+        self._rate_by_client: Counter = Counter()   # rate-limit drops by client, since the last report
 
     # --- set-up ------------------------------------------------------------------------------
     def _wrap(self) -> None:
@@ -348,16 +351,22 @@ class Guard:
     # --- counts ------------------------------------------------------------------------------
     def take_rate_limited(self) -> int:
         """Rate-limit drops since the last call (also what ``on_rate_limited`` is given)."""
+        return self.take_rate_limited_by_client()[0]
+
+    def take_rate_limited_by_client(self) -> tuple[int, dict[int, int]]:
+        """Rate-limit drops since the last call: (how many, {client id: how many})."""
         with self._lock:
             n = self.rate_limited - self._rate_taken
             self._rate_taken = self.rate_limited
-        return n
+            by_client, self._rate_by_client = dict(self._rate_by_client), Counter()
+        return n, by_client
 
     def _drop(self, client_id: int, reason: str) -> bool:
         with self._lock:
             self.counts[reason] += 1
             if reason.startswith("rate"):
                 self.rate_limited += 1
+                self._rate_by_client[client_id] += 1
             c = self._clients.get(client_id)
             now = time.monotonic()
             if c is not None:
@@ -404,10 +413,10 @@ class Guard:
         if new:
             log.warning("guard[%s]: dropped from browsers since the last report: %s (client %s the latest)",
                         self.name, ", ".join(f"{k} {v}" for k, v in sorted(new.items())), client_id)
-        n = self.take_rate_limited()
+        n, by_client = self.take_rate_limited_by_client()
         if n and self.on_rate_limited is not None:
             try:
-                self.on_rate_limited(n)
+                self.on_rate_limited(n, by_client)
             except Exception:
                 log.error("guard[%s]: on_rate_limited failed", self.name, exc_info=True)
 

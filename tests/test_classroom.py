@@ -273,3 +273,25 @@ def test_each_seat_has_its_own_trainee_debrief_and_releases(tmp_path):
         assert b.debrief.released == (run_id,) and a.debrief.released == ()
     finally:
         st.shutdown()
+
+
+def test_browser_drops_are_counted_on_the_seat_of_the_page_that_sent_them(classroom):
+    """A guard's rate-limit drops (station/guard.py) are recorded as ``commands_dropped`` on a sim
+    thread: a seated trainee page's on its seat's, the instructor page's on the selected seat's,
+    an unseated page's on seat 1's."""
+    st = classroom
+    cr = st.classroom
+    cr.seat_of[9101] = 1   # a trainee page on seat 2; 9102 has no seat
+    cr.selected = 2        # the instructor works on seat 3
+    before = [s.sim.dropped for s in cr.seats]
+    trainee, instructor = st.guards["trainee"], st.guards["instructor"]
+    for g, sent in ((trainee, {9101: 5, 9102: 2}), (instructor, {4242: 3})):
+        for client_id, n in sent.items():
+            for _ in range(n):
+                g._drop(client_id, "rate:gui")
+        g._report(client_id)   # the report the guard's loop makes at most once a second
+        assert g.take_rate_limited_by_client() == (0, {})   # all of them reported, once
+    got = [s.sim.dropped - b for s, b in zip(cr.seats, before)]
+    assert got == [2, 5, 3], got
+    # each seat's thread records its own drops in its own run
+    assert wait_for(lambda: all(s.sim._dropped_logged == s.sim.dropped for s in cr.seats))
