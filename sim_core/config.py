@@ -79,10 +79,15 @@ def _check_number(value: Any, name: str, spec: Spec, file: Any) -> float:
     return x
 
 
+@functools.cache
+def _shape(typ: Any) -> tuple[Any, tuple]:
+    """(``get_origin``, ``get_args``) of an annotation, once per annotation."""
+    return get_origin(typ), get_args(typ)
+
+
 def convert(value: Any, typ: Any, name: str, spec: Spec, file: Any) -> Any:
     """Check and convert one TOML value to the annotated type."""
-    origin = get_origin(typ)
-    args = get_args(typ)
+    origin, args = _shape(typ)
     if origin is type(None) or typ is type(None):
         return None
     if origin in (type(int | None),) or (origin is not None and type(None) in args):
@@ -129,27 +134,34 @@ def _type_hints(cls: type) -> dict[str, Any]:
     return get_type_hints(cls)
 
 
+@functools.cache
+def _fields_plan(cls: type) -> tuple[frozenset[str], tuple[tuple[str, Any, Spec, bool], ...]]:
+    """The init fields of a parameter dataclass, once per class: (their names, and per field
+    (name, resolved annotation, spec, required))."""
+    hints = _type_hints(cls)
+    plan = tuple((f.name, hints[f.name], spec_of(f),
+                  f.default is MISSING and f.default_factory is MISSING)  # type: ignore[misc]
+                 for f in fields(cls) if f.init)
+    return frozenset(name for name, *_ in plan), plan
+
+
 def from_dict(cls: type, data: dict, file: Any = None, prefix: str = "") -> Any:
     """Build the frozen dataclass ``cls`` from a TOML table, validating every field."""
     if not isinstance(data, dict):
         raise ConfigError(file, prefix, data, "must be a table")
-    hints = _type_hints(cls)
-    known = {f.name for f in fields(cls) if f.init}
+    known, plan = _fields_plan(cls)
     extra = sorted(set(data) - known)
     if extra:
         name = f"{prefix}.{extra[0]}" if prefix else extra[0]
         raise ConfigError(file, name, data[extra[0]],
                           "unknown key (known: " + ", ".join(sorted(known)) + ")")
     values = {}
-    for f in fields(cls):
-        if not f.init:
+    for fname, hint, spec, required in plan:
+        if fname not in data:
+            if required:
+                raise ConfigError(file, f"{prefix}.{fname}" if prefix else fname, None, "is missing")
             continue
-        name = f"{prefix}.{f.name}" if prefix else f.name
-        if f.name not in data:
-            if f.default is MISSING and f.default_factory is MISSING:  # type: ignore[misc]
-                raise ConfigError(file, name, None, "is missing")
-            continue
-        values[f.name] = convert(data[f.name], hints[f.name], name, spec_of(f), file)
+        values[fname] = convert(data[fname], hint, f"{prefix}.{fname}" if prefix else fname, spec, file)
     obj = cls(**values)
     check = getattr(obj, "_validate", None)
     if check is not None:
