@@ -548,16 +548,17 @@ def _near_edge(rec: np.ndarray, which: np.ndarray, first: np.ndarray, last: np.n
     ``rec[k, first[q]:last[q]]`` (t, then the state) or at its state ``X[k]``, comes within
     ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s`` apart) of a runway edge or end:
     ahead of the threshold, past the far end or off a side. All variants in one pass."""
-    nx = X.shape[1]
     n_rows = int(last.max()) if last.size else 0
-    # the rows of every variant, then its state as one more row; rows outside first..last are
-    # another launch's or not written (any value: masked out below)
-    states = np.concatenate([rec[which, :n_rows, 1:1 + nx], X[which, None, :]], axis=1)
+
+    def state(j):   # state j at every variant's rows, then at its state X as one more row
+        return np.concatenate([rec[which, :n_rows, 1 + j], X[which, j, None]], axis=1)
+
+    # rows outside first..last are another launch's or not written (masked out)
     r = np.arange(n_rows + 1)
     valid = ((r[None, :] >= first[:, None]) & (r[None, :] < last[:, None])) | (r[None, :] == n_rows)
     with np.errstate(all="ignore"):
-        pos_n, pos_e = states[..., ix.X_N], states[..., ix.X_E]
-        speed = np.sqrt(states[..., ix.U] ** 2 + states[..., ix.V] ** 2 + states[..., ix.W] ** 2)
+        pos_n, pos_e = state(ix.X_N), state(ix.X_E)
+        speed = np.sqrt(state(ix.U) ** 2 + state(ix.V) ** 2 + state(ix.W) ** 2)
         room = np.minimum(np.minimum(pos_n, RUNWAY_LENGTH_M - pos_n), RUNWAY_WIDTH_M / 2 - np.abs(pos_e))
         margin = NEAR_EDGE_M + 2.0 * speed * interval_s + 0.5 * NEAR_EDGE_ACCEL_MPS2 * interval_s ** 2
         clear = room > margin   # (a non-finite state is near, too)
@@ -581,10 +582,14 @@ def _launch_metric_columns(rec: np.ndarray, which: np.ndarray, first: np.ndarray
     valid = (r[None, :] >= first[:, None]) & (r[None, :] < last[:, None])
     bound = telemetry.FINITE_TABLE_BOUND
     with np.errstate(all="ignore"):   # rows outside first..last may hold anything
-        # every |value| < bound (a NaN fails both tests, as it fails |NaN| < bound)
-        small = (rows.max(axis=2) < bound) & (rows.min(axis=2) > -bound)
+        # every |value| < bound (a NaN fails both tests, as it fails |NaN| < bound): first for
+        # all the rows at once, the usual case, else row by row
+        if rows.max() < bound and rows.min() > -bound:
+            small = np.ones(len(which), dtype=bool)
+        else:
+            small = np.all((rows.max(axis=2) < bound) & (rows.min(axis=2) > -bound) | ~valid, axis=1)
         cols = telemetry.table_columns(rows.reshape(-1, rows.shape[2]), strut_names, 0.0, names)
-    return cols.reshape(len(which), n_rows, len(names)), np.all(small | ~valid, axis=1)
+    return cols.reshape(len(which), n_rows, len(names)), small
 
 
 def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], None] | None,
@@ -620,7 +625,8 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
               "telemetry_write_s": 0.0}
     total = np.array([v.scenario.steps for v in variants], dtype=np.int64)
     chunk = max(1, int(round(1.0 / dt)))  # run_scenario's: one simulated second per advance()
-    rec = np.empty((n, chunk // every + 2, record_width(ns)))  # one chunk's rows, reused
+    # one chunk's rows, reused (zeros, so that rows no launch wrote are finite: _launch_metric_columns)
+    rec = np.zeros((n, chunk // every + 2, record_width(ns)))
     step0 = np.zeros(n, dtype=np.int64)
     n_steps = np.zeros(n, dtype=np.int64)
     n_rec0 = np.zeros(n, dtype=np.int64)

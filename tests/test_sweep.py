@@ -389,3 +389,37 @@ def test_table_columns_equal_the_full_tables(struts):
     for bad in ("x_m", f"{struts[0]}_failed", "wing_oleo_force_N"):
         with pytest.raises(KeyError):
             telemetry.table_columns(rows, struts, 12.5, [bad])
+
+
+def test_launch_metric_columns_flag_the_variants_with_rows_out_of_range():
+    """``sweep._launch_metric_columns``: the metrics' columns of every variant's rows of a launch,
+    equal to ``telemetry.table_columns`` of those rows alone, and for each variant whether all of
+    its rows are below ``FINITE_TABLE_BOUND`` (then no telemetry row would be dropped). A huge
+    value or a NaN outside a variant's rows of the launch does not count against it."""
+    from sim_core.physics.kernel import record_width
+    from sim_core.physics import layout as ix
+    from sim_core.sweep import _launch_metric_columns, _metric_sources
+    struts = ("nose", "left", "right")
+    rng = np.random.default_rng(7)
+    rec = rng.normal(size=(4, 12, record_width(3)))
+    rec[:, :, 1 + ix.Q0:1 + ix.Q3 + 1] /= np.linalg.norm(rec[:, :, 1 + ix.Q0:1 + ix.Q3 + 1], axis=2, keepdims=True)
+    first = np.array([0, 2, 5, 1])
+    last = np.array([12, 9, 7, 4])
+    rec[0, 3, 10] = 1e200        # inside variant 0's rows
+    rec[1, 10, 10] = np.nan      # after variant 1's rows
+    rec[2, 1, 4] = -1e300        # before variant 2's rows
+    rec[3, 2, 7] = np.inf        # inside variant 3's rows
+    names = _metric_sources("left")
+    which = np.arange(4)
+    for w in (which, np.array([0, 2, 3])):   # every variant launched, or some
+        cols, small = _launch_metric_columns(rec, w, first[w], last[w], struts, names)
+        assert small.tolist() == [k in (1, 2) for k in w]
+        for q, k in enumerate(w):
+            with np.errstate(all="ignore"):   # the huge values overflow, as they would in the sweep
+                want = telemetry.table_columns(rec[k, first[k]:last[k]], struts, 0.0, names)
+            got = cols[q, first[k]:last[k]]
+            assert np.array_equal(got, want, equal_nan=True), k
+    # a launch whose rows are all in range takes the shortcut and says so for every variant
+    ok = rng.normal(size=(3, 5, record_width(3)))
+    _cols, small = _launch_metric_columns(ok, np.arange(3), np.zeros(3, int), np.full(3, 5), struts, names)
+    assert small.tolist() == [True, True, True]
