@@ -42,9 +42,9 @@ field for the token (wrong tokens slowed to one try a second).
 Drops are logged at most once a second per server; ``Guard.counts`` (by reason) and
 ``Guard.take_rate_limited()`` (new rate-limit drops since the last call; by client:
 ``take_rate_limited_by_client``) let the station record them as an event, in a classroom on the
-seat of the client that sent them. The guard relies on viser internals; ``check_viser()`` verifies all of them and
-``install`` raises ``GuardUnavailable`` with the missing names at start-up rather than running
-unguarded (tests/test_guard_ws.py pins it).
+seat of the client that sent them. The guard relies on viser internals; ``check_viser()``
+verifies all of them and ``install`` raises ``GuardUnavailable`` with the missing names at
+start-up rather than running unguarded (tests/test_guard_ws.py pins it).
 """
 from __future__ import annotations
 
