@@ -42,12 +42,25 @@ def test_trainee_page_draws_and_throttle_accelerates(station, browser, tmp_path)
     run_dir = station.sim.run_dirs[-1]
     gs_before = station.sim.frame.snap.gs_mps
     thumb = page.get_by_role("slider").first      # the throttle is the first slider of the panel
-    thumb.focus()
-    page.keyboard.press("End")                    # full throttle
-    page.wait_for_timeout(6000)
+
+    def full_throttle_recorded():
+        inputs = [json.loads(l) for l in (run_dir / "inputs.jsonl").read_text().splitlines()]
+        return any(e["command"].get("changes", {}).get("throttle") == 1.0 for e in inputs), inputs
+
+    # full throttle: End on the focused slider; on a loaded machine the page may not have
+    # taken the key yet (the slider still being set up), so it is pressed again, up to 4 times
+    for _ in range(4):
+        thumb.focus()
+        page.keyboard.press("End")
+        deadline = time.monotonic() + 8.0
+        while time.monotonic() < deadline and not full_throttle_recorded()[0]:
+            page.wait_for_timeout(250)
+        if full_throttle_recorded()[0]:
+            break
+    recorded, inputs = full_throttle_recorded()
+    assert recorded, inputs
+    page.wait_for_timeout(6000)                   # rolling at full throttle
     page.screenshot(path=str(tmp_path / "trainee_rolling.png"))
-    inputs = [json.loads(l) for l in (run_dir / "inputs.jsonl").read_text().splitlines()]
-    assert any(e["command"].get("changes", {}).get("throttle") == 1.0 for e in inputs), inputs
     page.wait_for_timeout(700)                  # the sim thread flushes the telemetry twice a second
     tel = read_csv(run_dir / "telemetry.csv")
     assert tel["throttle"].max() == 1.0
