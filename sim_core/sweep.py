@@ -486,8 +486,8 @@ class _VariantRecorder:
             (v.dir / "inputs.jsonl").write_text("")
             self.path.write_text(",".join(self.columns) + "\n")
         self._pending: list[np.ndarray] = []
-        self._metric_names = _metric_sources(strut)
-        self._metric_idx = [self.columns.index(c) for c in self._metric_names]
+        self.metric_names = _metric_sources(strut)
+        self._metric_idx = [self.columns.index(c) for c in self.metric_names]
         self._metric_parts: list[np.ndarray] = []
         self._last: np.ndarray | None = None
         self._last_raw: tuple[np.ndarray, Any] | None = None   # (row, mask) of a last row not yet tabled
@@ -497,7 +497,7 @@ class _VariantRecorder:
         metrics' columns when every value of ``rows`` is below ``FINITE_TABLE_BOUND``
         (``_launch_metric_columns``), so that no telemetry row would be dropped as non-finite."""
         if metric_cols is not None:
-            assert not self.files and metric_cols.shape == (rows.shape[0], len(self._metric_names))
+            assert not self.files and metric_cols.shape == (rows.shape[0], len(self.metric_names))
             # only the metrics' columns (the same values); the last row is tabled only if asked
             # for (last_row)
             self._metric_parts.append(np.array(metric_cols))
@@ -644,9 +644,7 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     relaunches = 0
     # variants near a runway edge leave the batch for the simulation path (NEAR_EDGE_M)
     interval_s = every * dt
-    every_variant = np.arange(n)
-    near = _near_edge(rec, every_variant, n_rec0, n_rec0, X, interval_s)
-    metric_names = _metric_sources(strut)
+    near = _near_edge(rec, np.arange(n), n_rec0, n_rec0, X, interval_s)
     for c in range(n_chunks):
         targets = np.minimum(total, (c + 1) * chunk)
         n_rec0[:] = 0
@@ -671,7 +669,7 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
             near_now = _near_edge(rec, launched, first, last, X, interval_s)
             if not files:
                 cols, small = _launch_metric_columns(rec, launched, first, last, sims[0].strut_names,
-                                                     metric_names)
+                                                     recorders[0].metric_names)
             for q, k in enumerate(launched):
                 s = sims[k]
                 for e in range(ev_full[k], n_ev[k]):   # the events the kernel stepped past, in order

@@ -497,7 +497,7 @@ class Station:
                                                            ("designer", self.designer)) if s is not None}
         self.trainee_token = None   # on a non-loopback host: what unlocks the trainee's Stop (below)
         for name, g in self.guards.items():
-            g.on_rate_limited = lambda n, by_client=None, server=name: self._rate_limited(n, by_client, server)
+            g.on_rate_limited = lambda n, by_client, server=name: self._rate_limited(n, by_client, server)
         self.ports = (self.trainee.get_port(), self.instructor.get_port())
         self.designer_port = self.designer.get_port() if self.designer is not None else None
         for srv in (self.trainee, self.instructor):
@@ -628,14 +628,14 @@ class Station:
         if source in ("trainee", "operator") and getattr(self, "panel", None) is not None:
             self.panel.messages.append(text)
 
-    def _rate_limited(self, n: int, by_client: dict[int, int] | None = None, server: str = "trainee") -> None:
+    def _rate_limited(self, n: int, by_client: dict[int, int], server: str) -> None:
         """Browser messages the guard of ``server`` dropped for a rate limit (station/guard.py),
         ``by_client`` {client id: count}: counted with a sim thread's own drops, which it records
         as a ``commands_dropped`` event on its thread. In a classroom, a seated trainee page's
         drops go to its seat's sim thread, the instructor's page's to the selected seat's (where
         its commands go), and the rest (an unseated page, the designer) to seat 1's."""
         cr = self.classroom
-        if cr is None or not by_client:
+        if cr is None:
             self.sim.count_dropped(n)
             return
         for client_id, count in by_client.items():

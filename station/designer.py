@@ -344,10 +344,9 @@ class DesignerView:
         else:
             keys = [f"aircraft.{param}"]
         import tempfile
-        from sim_core.sweep import run_sweep
+        from sim_core.sweep import batch_kernel_loaded, run_sweep
         from sim_core.telemetry import read_csv
         scen = _scenario_with_aircraft(raw, acr)     # in memory: no scenario or aircraft file written
-        from sim_core.sweep import batch_kernel_loaded
         self.gui_status.content = (f"sweep of {len(factors)} variants running" + (
             "; the first sweep after an install may first compile the batch kernel (a minute or two, once)"
             if not batch_kernel_loaded() else ""))

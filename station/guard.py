@@ -40,9 +40,9 @@ has not entered the token is dropped and the client told so; each screen gets a 
 field for the token (wrong tokens slowed to one try a second).
 
 Drops are logged at most once a second per server; ``Guard.counts`` (by reason) and
-``Guard.take_rate_limited()`` (new rate-limit drops since the last call; by client:
-``take_rate_limited_by_client``) let the station record them as an event, in a classroom on the
-seat of the client that sent them. The guard relies on viser internals; ``check_viser()``
+``Guard.take_rate_limited()`` (new rate-limit drops since the last call, in all and by client)
+let the station record them as an event, in a classroom on the seat of the client that sent
+them. The guard relies on viser internals; ``check_viser()``
 verifies all of them and ``install`` raises ``GuardUnavailable`` with the missing names at
 start-up rather than running unguarded (tests/test_guard_ws.py pins it).
 """
@@ -349,12 +349,9 @@ class Guard:
         self._client(client_id).unlocked = True
 
     # --- counts ------------------------------------------------------------------------------
-    def take_rate_limited(self) -> int:
-        """Rate-limit drops since the last call (also what ``on_rate_limited`` is given)."""
-        return self.take_rate_limited_by_client()[0]
-
-    def take_rate_limited_by_client(self) -> tuple[int, dict[int, int]]:
-        """Rate-limit drops since the last call: (how many, {client id: how many})."""
+    def take_rate_limited(self) -> tuple[int, dict[int, int]]:
+        """Rate-limit drops since the last call: (how many, {client id: how many}); also what
+        ``on_rate_limited`` is given."""
         with self._lock:
             n = self.rate_limited - self._rate_taken
             self._rate_taken = self.rate_limited
@@ -413,7 +410,7 @@ class Guard:
         if new:
             log.warning("guard[%s]: dropped from browsers since the last report: %s (client %s the latest)",
                         self.name, ", ".join(f"{k} {v}" for k, v in sorted(new.items())), client_id)
-        n, by_client = self.take_rate_limited_by_client()
+        n, by_client = self.take_rate_limited()
         if n and self.on_rate_limited is not None:
             try:
                 self.on_rate_limited(n, by_client)

@@ -290,7 +290,7 @@ def test_browser_drops_are_counted_on_the_seat_of_the_page_that_sent_them(classr
             for _ in range(n):
                 g._drop(client_id, "rate:gui")
         g._report(client_id)   # the report the guard's loop makes at most once a second
-        assert g.take_rate_limited_by_client() == (0, {})   # all of them reported, once
+        assert g.take_rate_limited() == (0, {})   # all of them reported, once
     got = [s.sim.dropped - b for s, b in zip(cr.seats, before)]
     assert got == [2, 5, 3], got
     # each seat's thread records its own drops in its own run

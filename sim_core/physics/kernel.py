@@ -835,8 +835,8 @@ def plan_batch(steps, n_threads, lane_cost):
     (a block costs ``BATCH_BLOCK`` x ``lane_cost`` lane-steps of its longest lane, used or
     not; an aircraft alone its steps; of equally loaded cores, the one with fewer items), for
     each number of blocks from all of them down to a few blocks' worth of single aircraft per
-    core; the split with the least loaded busiest core wins (more blocks on a tie). Returns (n_blocks, items core by core, core c's items in
-    ``order[start[c]:start[c + 1]]``)."""
+    core; the split with the least loaded busiest core wins (more blocks on a tie). Returns
+    (n_blocks, items core by core, core c's items in ``order[start[c]:start[c + 1]]``)."""
     n = steps.shape[0]
     full = n // _BLK
     top = (n + _BLK - 1) // _BLK

@@ -49,15 +49,16 @@ def test_trainee_page_draws_and_throttle_accelerates(station, browser, tmp_path)
 
     # full throttle: End on the focused slider; on a loaded machine the page may not have
     # taken the key yet (the slider still being set up), so it is pressed again, up to 4 times
+    recorded, inputs = False, []
     for _ in range(4):
         thumb.focus()
         page.keyboard.press("End")
         deadline = time.monotonic() + 8.0
-        while time.monotonic() < deadline and not full_throttle_recorded()[0]:
+        while not recorded and time.monotonic() < deadline:
             page.wait_for_timeout(250)
-        if full_throttle_recorded()[0]:
+            recorded, inputs = full_throttle_recorded()
+        if recorded:
             break
-    recorded, inputs = full_throttle_recorded()
     assert recorded, inputs
     page.wait_for_timeout(6000)                   # rolling at full throttle
     page.screenshot(path=str(tmp_path / "trainee_rolling.png"))
