@@ -248,8 +248,24 @@ def runway_ratio(B, S, i, k, xc, vx, vy):
 
 
 @njit(**_LANE)
+def fold_cos(S, i, k, X, deployed):
+    """The cosine of the fold of strut ``i``'s wheel about its hinge, for the hub height of a
+    retracted strut's diagnostics (``strut_contact``): an attached wheel is folded up by
+    (1 - gear position) x 90 deg about its hinge at the attachment (the scene draws it so,
+    station/gear_draw.py), the whole way when the strut failed to deploy; the fold's
+    horizontal part is neglected. 1.0 for a deployed strut or a severed one (no fold). Kept
+    out of ``strut_contact`` (a call), so that the batch's strut loop vectorises with its
+    diagnostics too."""
+    if (deployed and S[i, ix.SP_ACTIVE, k] > 0.5) or S[i, ix.SP_ATTACHED, k] <= 0.5:
+        return 1.0
+    gp = X[ix.GEAR, k] if S[i, ix.SP_ACTIVE, k] > 0.5 else 0.0
+    gp = min(1.0, max(0.0, gp))
+    return math.cos((1.0 - gp) * FOLD_MAX_RAD)
+
+
+@njit(**_LANE)
 def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed, psi, cpsi,
-               spsi, f_imp, f_pn, dX, dS, diag):
+               spsi, f_imp, f_pn, fold_c, dX, dS, diag):
     """Forces of strut ``i`` of lane ``k`` on the airframe and the derivative of its four states.
 
     The strut's states are ``X[off:off+4, k]``; ``R..`` is L_EB; ``psi, cpsi, spsi, f_imp`` come
@@ -266,14 +282,14 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
     struts in turn, so that the struts' long dependent chains overlap (issue 17).
     """
     c = strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed, cpsi,
-                      spsi, dX, dS, diag)
+                      spsi, fold_c, dX, dS, diag)
     return strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c, psi, f_imp, f_pn,
                        dX, dS, diag)
 
 
 @njit(**_LANE)
 def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed, cpsi, spsi,
-                  dX, dS, diag):
+                  fold_c, dX, dS, diag):
     """The first part of ``strut_core``: the strut's geometry, the tire and rim force, the friction
     (with the derivative of the bristle states ``dX[off+2:off+4, k]``); a retracted or severed
     strut's derivatives and diagnostics. Returns the values ``strut_force`` goes on with."""
@@ -311,14 +327,8 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
         dX[off + ix.S_ZY, k] = -zy * inv_relax
         dS[i, ix.D_WOW, k] = 0.0
         if diag:
-            hub_h = -(za_z + L * se_z)
-            if S[i, ix.SP_ATTACHED, k] > 0.5:
-                # where the wheel really is: folded up by (1 - gear position) x 90 deg about its
-                # hinge at the attachment (the scene draws it so, station/gear_draw.py), the whole
-                # way when the strut failed to deploy; the fold's horizontal part is neglected
-                gp = X[ix.GEAR, k] if S[i, ix.SP_ACTIVE, k] > 0.5 else 0.0
-                gp = min(1.0, max(0.0, gp))
-                hub_h = -(za_z + L * se_z * math.cos((1.0 - gp) * FOLD_MAX_RAD))
+            # where the wheel really is: folded up about its hinge (``fold_cos``)
+            hub_h = -(za_z + L * se_z * fold_c)
             dS[i, ix.D_L, k] = L
             dS[i, ix.D_LD, k] = 0.0
             dS[i, ix.D_LDD, k] = 0.0
@@ -607,8 +617,9 @@ def struts_forces(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R
             f_pn = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
             if rwy:
                 strut_runway(X, B, S, i, k, R00, R01, R02, R10, R11, R12)
+            fold_c = fold_cos(S, i, k, X, deployed) if diag else 1.0
             c = strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed,
-                              cpsi, spsi, dX, dS, diag)
+                              cpsi, spsi, fold_c, dX, dS, diag)
             _put(W, i - i0, c, psi, f_imp, f_pn)
         for i in range(i0, i1):
             off = ix.N_BODY_STATES + ix.STRUT_STATES * i

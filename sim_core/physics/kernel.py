@@ -58,7 +58,7 @@ from numba.np.arrayobj import reshape_unchecked
 from . import layout as ix
 from .aero import aero_angles, aero_coeffs
 from .atmosphere import isa_density
-from .gear import oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces
+from .gear import fold_cos, oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces
 from .rotations import dcm_values
 from .structure import structure_point
 
@@ -554,7 +554,8 @@ W_F = 25                                          # 6: Fx .. Mz on the airframe
 W_G = 31                                          # 6: gear force and moment
 W_MASS, W_THRUST, W_PSI, W_CPSI, W_SPSI, W_FIMP, W_NTOUCH, W_WOW, W_SKIP = 37, 38, 39, 40, 41, 42, 43, 44, 45
 W_FPN = 46                                        # oleo-pneumatic strut force (gear.oleo_pneumatic)
-N_W = 47
+W_FOLD = 47                                       # a retracted wheel's fold (gear.fold_cos)
+N_W = 48
 
 
 @njit(**_NORC)
@@ -618,13 +619,15 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
             W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k], W[W_FIMP, k] = strut_turn(
                 S, i, k, U[ix.IN_STEERING, k], W[W_GS, k], T[k] + toff)
             W[W_FPN, k] = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
+            if diag:
+                W[W_FOLD, k] = fold_cos(S, i, k, X, X[ix.GEAR, k] >= 0.999)
             if B[ix.B_RWY_ON, k] > 0.5:   # a runway condition other than dry (docs/runway.md)
                 strut_runway(X, B, S, i, k, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k])
         for k in range(m):
             sfx, sfy, sfz, smx, smy, smz = strut_core(
                 S, i, k, X, off, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k],
                 W[8, k], B, U, X[ix.GEAR, k] >= 0.999, W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k],
-                W[W_FIMP, k], W[W_FPN, k], dX, dS, diag)
+                W[W_FIMP, k], W[W_FPN, k], W[W_FOLD, k] if diag else 1.0, dX, dS, diag)
             W[W_G, k] += sfx
             W[W_G + 1, k] += sfy
             W[W_G + 2, k] += sfz
@@ -633,11 +636,11 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
             W[W_G + 5, k] += smz
             if S[i, ix.SP_ATTACHED, k] > 0.5:
                 W[W_MASS, k] += S[i, ix.SP_M2, k]
-            wow = dS[i, ix.D_WOW, k] > 0.5
-            if wow:
+            if dS[i, ix.D_WOW, k] > 0.5:
                 W[W_WOW, k] = 1.0
-            if diag:
-                flags[i, k] = 1 if wow else 0
+        if diag:   # a loop of its own: the one above writes to no more arrays than it must
+            for k in range(m):
+                flags[i, k] = 1 if dS[i, ix.D_WOW, k] > 0.5 else 0
                 if over_threshold(S, i, k, dS):
                     thr[k] = 1
     n_skip = 0

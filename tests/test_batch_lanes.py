@@ -1,0 +1,166 @@
+"""The batch kernel's derivative (``kernel.eval_block``, RK4's first stage with the diagnostics,
+and ``eval_block_stage``, its later stages) gives every lane exactly what the single-aircraft
+derivative (``kernel.diagnostics``) gives that aircraft alone: the state derivative, the strut
+and global diagnostics, the contact flags and the threshold flag, bit for bit.
+
+The sweep's byte-identity tests (tests/test_sweep.py) cover the states a sweep reaches; this
+one puts side by side, in one block, the branches of the strut that a sweep seldom takes: a
+wheel folding up or failed to deploy, a severed strut, a lost tire on its rim, a jammed oleo at
+its stop, a jammed brake, steering, shimmy and a blowout's spike, with neighbouring lanes in
+other cases (the vectorised loops compute every case and keep each lane's own)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from sim_core.physics import kernel, layout as ix
+from sim_core.scenario import load_scenario
+from sim_core.simulation import Simulation
+
+SCEN = ROOT / "assets" / "scenarios"
+BLK = kernel.BATCH_BLOCK
+
+
+def _states():
+    """(name, x, t, B, S, P, U): a rolling aircraft, one at rest, one in the air on approach,
+    and the failures' branches applied to them."""
+    roll = Simulation(load_scenario(SCEN / "half_thrust.toml"))
+    roll.advance(1500)
+    rest = Simulation(load_scenario(SCEN / "rest.toml"))
+    rest.advance(500)
+    air = Simulation(load_scenario(SCEN / "short_approach.toml"))
+    air.advance(200)
+    base = {"roll": roll, "rest": rest, "air": air}
+    out = []
+
+    def add(name, src, x=None, S=None, U=None):
+        sim = base[src]
+        out.append((name, (sim.x if x is None else x).copy(), sim.t, sim.B.copy(),
+                    (sim.S if S is None else S).copy(), sim.P.copy(), (sim.U if U is None else U).copy()))
+
+    for src in base:
+        add(src, src)
+    nose, left, right = 0, 1, 2
+    assert [n.lower() for n in roll.strut_names][:3] == ["nose", "left", "right"]
+    for src in ("roll", "air"):
+        x = base[src].x.copy()
+        x[ix.GEAR] = 0.4   # folding up: no strut deployed, every wheel drawn part-way into its bay
+        add(f"{src} gear at 0.4", src, x=x)
+        S = base[src].S.copy()
+        S[nose, ix.SP_ACTIVE] = 0.0   # failed to deploy, still attached: folded the whole way
+        add(f"{src} nose not deployed", src, S=S)
+    S = roll.S.copy()
+    S[left, ix.SP_ACTIVE] = 0.0
+    S[left, ix.SP_ATTACHED] = 0.0   # severed: gone with its mass
+    add("roll left severed", "roll", S=S)
+    S = roll.S.copy()
+    S[nose, ix.SP_TIRE] = 0.0       # on its rim
+    add("roll nose tire lost", "roll", S=S)
+    S = rest.S.copy()
+    x = rest.x.copy()
+    off = ix.N_BODY_STATES + ix.STRUT_STATES * right
+    S[right, ix.SP_JAMMED] = 1.0   # jammed where it is: held at its stops, both at that length
+    S[right, ix.SP_LJAM] = x[off + ix.S_L]
+    x[off + ix.S_LD] = 0.0
+    add("rest right oleo jammed", "rest", x=x, S=S)
+    S = roll.S.copy()
+    S[right, ix.SP_BRAKE_JAM] = 1.0   # a locked wheel: sliding
+    add("roll right brake jammed", "roll", S=S)
+    U = roll.U.copy()
+    U[ix.IN_STEERING] = 0.7
+    U[ix.IN_BRAKE_L] = 0.9
+    add("roll steering and left brake", "roll", U=U)
+    S = roll.S.copy()
+    S[nose, ix.SP_SHIMMY_AMP] = 0.05
+    S[nose, ix.SP_SHIMMY_OMEGA] = 50.0
+    S[nose, ix.SP_SHIMMY_T0] = 0.0
+    S[nose, ix.SP_SPIKE_AMP] = 0.1
+    S[nose, ix.SP_SPIKE_T0] = 0.5
+    S[nose, ix.SP_SPIKE_TAU] = 0.3
+    S[nose, ix.SP_SIDE_FORCE] = 2000.0
+    add("roll nose shimmy and blowout", "roll", S=S)
+    return out
+
+
+def _single(state):
+    _name, x, t, B, S, P, U = state
+    ns = S.shape[0]
+    dx = np.full_like(x, np.nan)
+    dS = np.full((ns, ix.N_STRUT_DIAG), np.nan)
+    dG = np.full(ix.N_GLOBAL_DIAG, np.nan)
+    flags = np.full(ns + P.shape[0], -7, dtype=np.int64)
+    thr = kernel.diagnostics(x, t, B, S, P, U, dx, dS, dG, flags)
+    return dx, dS, dG, flags, int(thr)
+
+
+def _block(states, diag):
+    """The states as the lanes of one block (repeated to fill it), as ``_batch_block`` lays
+    them out; returns the block's dX, dS, dG, flags and thr."""
+    ns, npts = states[0][4].shape[0], states[0][5].shape[0]
+    nx = states[0][1].shape[0]
+    X = np.empty((nx, BLK))
+    B = np.empty((ix.N_BODY_EXT, BLK))
+    S = np.empty((ns, ix.N_STRUT_EXT, BLK))
+    P = np.empty((npts, 3, BLK))
+    U = np.empty((states[0][6].shape[0], BLK))
+    T = np.empty(BLK)
+    pmax = np.zeros((6, BLK))
+    for k in range(BLK):
+        _name, x, t, b, s, p, u = states[k % len(states)]
+        X[:, k], T[k], B[:ix.N_BODY_PARAMS, k], S[:, :ix.N_STRUT_PARAMS, k] = x, t, b, s
+        P[:, :, k], U[:, k] = p, u
+        kernel.derive_params(B, S, k)
+        kernel.point_extent(P, pmax, k)
+    dX = np.full((nx, BLK), np.nan)
+    dS = np.full((ns, ix.N_STRUT_DIAG, BLK), np.nan)
+    dG = np.full((ix.N_GLOBAL_DIAG, BLK), np.nan)
+    flags = np.full((ns + npts, BLK), -7, dtype=np.int64)
+    thr = np.zeros(BLK, dtype=np.int64)
+    W = np.zeros((kernel.N_W, BLK))
+    f = kernel.eval_block if diag else kernel.eval_block_stage
+    f(X, T, 0.0, B, S, P, U, pmax, dX, dS, dG, flags, thr, W)
+    return dX, dS, dG, flags, thr
+
+
+def _same_bits(a, b):
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+def test_the_states_take_the_branches_they_are_named_for():
+    """A check on the test itself: the folded, severed, jammed and airborne states do what
+    their names say in the single-aircraft derivative."""
+    got = {s[0]: _single(s) for s in _states()}
+    assert got["air"][3][:3].tolist() == [0, 0, 0]            # no weight on wheels in the air
+    assert got["roll"][3][:3].tolist() == [1, 1, 1]
+    up = got["roll gear at 0.4"][1]
+    down = got["roll"][1]
+    # a wheel folding up is higher than it is deployed (its hub height), and carries no force
+    assert np.all(up[:, ix.D_HUB_H] > down[:, ix.D_HUB_H] + 0.05)
+    assert np.all(up[:, ix.D_F_TIRE] == 0.0)
+    nd = got["roll nose not deployed"][1]
+    assert nd[0, ix.D_HUB_H] > up[0, ix.D_HUB_H] and nd[0, ix.D_F_TIRE] == 0.0
+    sev = got["roll left severed"][1]
+    assert sev[1, ix.D_F_TIRE] == 0.0 and sev[2, ix.D_F_TIRE] > 0.0
+    jam = got["rest right oleo jammed"][1]
+    assert jam[2, ix.D_LD] == 0.0 and jam[2, ix.D_LDD] == 0.0     # held at its stop
+    locked = got["roll right brake jammed"][1]
+    assert locked[2, ix.D_MU_X] == locked[2, ix.D_MU_Y]          # a locked wheel: mu_x at mu_kinetic
+    assert got["roll nose shimmy and blowout"][1][0, ix.D_PSI_T] != 0.0
+
+
+@pytest.mark.parametrize("diag", [True, False], ids=["first stage", "later stages"])
+def test_every_lane_of_a_block_is_the_aircraft_alone(diag):
+    states = _states()
+    dX, dS, dG, flags, thr = _block(states, diag)
+    for k in range(BLK):
+        name = states[k % len(states)][0]
+        dx1, dS1, dG1, flags1, thr1 = _single(states[k % len(states)])
+        assert _same_bits(dX[:, k], dx1), f"lane {k} ({name}): state derivative"
+        assert _same_bits(dS[:, ix.D_WOW, k], dS1[:, ix.D_WOW]), f"lane {k} ({name}): weight on wheels"
+        if diag:
+            assert _same_bits(dS[:, :, k], dS1), f"lane {k} ({name}): strut diagnostics"
+            assert _same_bits(dG[:, k], dG1), f"lane {k} ({name}): global diagnostics"
+            assert flags[:, k].tolist() == flags1.tolist(), f"lane {k} ({name}): contact flags"
+            assert thr[k] == thr1, f"lane {k} ({name}): threshold"
