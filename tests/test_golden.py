@@ -1,6 +1,8 @@
 """Golden outputs: the headless runner's files for a few scenarios, pinned by hash before the
 station/simulation seam was refactored (tests/data/golden_hashes.json). Refactors of the run
-driver, the recorder or the failure path must keep these bytes."""
+driver, the recorder or the failure path must keep these bytes. A run may also give one of the
+``alternates`` listed for it: the same code's bytes on another processor (the file's
+``_alternates_note`` says which and why)."""
 from __future__ import annotations
 
 import hashlib
@@ -12,7 +14,9 @@ import pytest
 
 from conftest import ROOT, SCENARIOS
 
-GOLDEN = json.loads((ROOT / "tests" / "data" / "golden_hashes.json").read_text())["runs"]
+_PINS = json.loads((ROOT / "tests" / "data" / "golden_hashes.json").read_text())
+GOLDEN = _PINS["runs"]
+ALTERNATES = _PINS.get("alternates", {})
 
 
 @pytest.mark.parametrize("name", sorted(GOLDEN))
@@ -23,4 +27,5 @@ def test_runner_output_bytes_unchanged(name, tmp_path):
     assert p.returncode == 0, p.stderr
     for fname, digest in GOLDEN[name].items():
         got = hashlib.sha256((out / fname).read_bytes()).hexdigest()
-        assert got == digest, f"{name}/{fname} changed"
+        known = [digest, *ALTERNATES.get(name, {}).get(fname, [])]
+        assert got in known, f"{name}/{fname} changed"
