@@ -312,39 +312,16 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
         zg = ix.D_ZG_MAX
     L0 = S[i, ix.SP_L0, k]
     tire_on = S[i, ix.SP_TIRE, k] > 0.5
-    r_now = S[i, ix.SP_RT, k] if tire_on else S[i, ix.SP_RR, k]
     # gravity in body axes and its component along the SDL
     gbx, gby, gbz = R20 * g, R21 * g, R22 * g
     g_s = gbx * sx + gby * sy + gbz * sz
 
+    # A retracted, not deployed or severed strut ("not active") gives no ground force, and its
+    # wheel rides in its bay. It takes the same path as an active one, its outputs chosen at the
+    # end (no early return): so the batch's loop over lanes has no branch of its own for it and
+    # vectorises on every AVX2 processor (issue 17: with one, the cost model of processors without
+    # AVX-512 kept the loop scalar). The values are those the early return gave.
     active = deployed and S[i, ix.SP_ACTIVE, k] > 0.5
-    if not active:
-        # retracted, not deployed or severed: no gear force; the wheel rides in its bay
-        dX[off + ix.S_L, k] = 0.0
-        dX[off + ix.S_LD, k] = 0.0
-        inv_relax = B[ix.BD_INV_RELAX, k]
-        dX[off + ix.S_ZX, k] = -zx * inv_relax
-        dX[off + ix.S_ZY, k] = -zy * inv_relax
-        dS[i, ix.D_WOW, k] = 0.0
-        if diag:
-            # where the wheel really is: folded up about its hinge (``fold_cos``)
-            hub_h = -(za_z + L * se_z * fold_c)
-            dS[i, ix.D_L, k] = L
-            dS[i, ix.D_LD, k] = 0.0
-            dS[i, ix.D_LDD, k] = 0.0
-            dS[i, ix.D_ZG, k] = zg
-            dS[i, ix.D_F_OLEO, k] = 0.0
-            dS[i, ix.D_F_TIRE, k] = 0.0
-            dS[i, ix.D_F_NORMAL, k] = 0.0
-            dS[i, ix.D_F_ROLL, k] = 0.0
-            dS[i, ix.D_F_SIDE, k] = 0.0
-            dS[i, ix.D_PSI_T, k] = 0.0
-            dS[i, ix.D_HUB_H, k] = hub_h
-            dS[i, ix.D_BOTTOM_H, k] = hub_h - r_now
-            dS[i, ix.D_MU_X, k] = 0.0
-            dS[i, ix.D_MU_Y, k] = 0.0
-        return (False, L, L, L, zg, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                0.0, 0.0, 0.0, False, gbx, gby, gbz, g_s)
 
     # stops: a jammed oleo has both stops at its jam length [3.7]
     if S[i, ix.SP_JAMMED, k] > 0.5:
@@ -364,7 +341,7 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
             f_tire = S[i, ix.SP_K2, k] * max(0.0, S[i, ix.SP_RT, k] - d_hub)
         f_rim = S[i, ix.SP_KR, k] * max(0.0, S[i, ix.SP_RR, k] - d_hub)
     f_total = f_tire + f_rim
-    contact = f_total > 0.0
+    contact = active and f_total > 0.0
     rim_share = f_rim / f_total if contact and f_rim > 0.0 else 0.0   # (0 / f_total is 0)
 
     # wheel turning frame projected on the runway plane
@@ -389,7 +366,8 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
     # hub, and the contact point vertically below it (where a round tire touches a flat runway;
     # the thesis's Zg, where the SDL meets the runway, lies (R - delta) sin(tilt) away, 7 mm at
     # rest, and the reference gear set was derived with the contact below the hub)
-    hub_h = -(za_z + Lc * se_z)
+    # a strut that is not active: where the wheel really is, folded up about its hinge (``fold_cos``)
+    hub_h = -(za_z + Lc * se_z) if active else -(za_z + L * se_z * fold_c)
     hx, hy, hz = ax + Lc * sx, ay + Lc * sy, az + Lc * sz
     hc = max(hub_h, 0.0) if contact else 0.0
     rcx, rcy, rcz = hx + hc * R20, hy + hc * R21, hz + hc * R22
@@ -426,7 +404,7 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
         inv_relax = B[ix.BD_INV_RELAX, k]
         dX[off + ix.S_ZX, k] = -zx * inv_relax
         dX[off + ix.S_ZY, k] = -zy * inv_relax
-    return (True, Lc, l_hi, l_lo, zg, hub_h, hx, hy, hz, rcx, rcy, rcz, gx_x, gx_y, gy_x, gy_y, fx, fy, n_force,
+    return (active, Lc, l_hi, l_lo, zg, hub_h, hx, hy, hz, rcx, rcy, rcz, gx_x, gx_y, gy_x, gy_y, fx, fy, n_force,
             f_total, mu_x, mu_y, contact, gbx, gby, gbz, g_s)
 
 
@@ -439,13 +417,6 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
     (active, Lc, l_hi, l_lo, zg, hub_h, hx, hy, hz, rcx, rcy, rcz, gx_x, gx_y, gy_x, gy_y, fx, fy, n_force,
      f_total, mu_x, mu_y, contact, gbx, gby, gbz, g_s) = c
     m2 = S[i, ix.SP_M2, k]
-    if not active:
-        if S[i, ix.SP_ATTACHED, k] > 0.5:
-            # the wheel's whole weight is carried by the airframe, at the attachment
-            ax, ay, az = S[i, ix.SP_AX, k], S[i, ix.SP_AY, k], S[i, ix.SP_AZ, k]
-            Fx, Fy, Fz = m2 * gbx, m2 * gby, m2 * gbz
-            return Fx, Fy, Fz, ay * Fz - az * Fy, az * Fx - ax * Fz, ax * Fy - ay * Fx
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     L = X[off + ix.S_L, k]
     Ld = X[off + ix.S_LD, k]
     sx, sy, sz = S[i, ix.SP_DX, k], S[i, ix.SP_DY, k], S[i, ix.SP_DZ, k]
@@ -470,18 +441,14 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
         held = True
     elif L <= l_lo and Ld <= 0.0 and a_free <= 0.0:
         held = True
-    if held:
-        f_strut = -(G_ax + m2 * g_s)  # the stop balances the wheel
-        dX[off + ix.S_L, k] = 0.0
-        dX[off + ix.S_LD, k] = 0.0
-        ldd = 0.0
-        ld_out = 0.0
-    else:
-        f_strut = f_oleo
-        dX[off + ix.S_L, k] = Ld
-        dX[off + ix.S_LD, k] = a_free
-        ldd = a_free
-        ld_out = Ld
+    # a strut that is not active (``strut_contact``) neither moves nor holds: it takes this
+    # path too and its outputs are chosen below, as the early return before them gave them
+    moves = active and not held
+    f_strut = -(G_ax + m2 * g_s) if held else f_oleo  # a stop balances the wheel
+    dX[off + ix.S_L, k] = Ld if moves else 0.0
+    dX[off + ix.S_LD, k] = a_free if moves else 0.0
+    ldd = a_free if moves else 0.0
+    ld_out = Ld if moves else 0.0
 
     # force on the airframe: the ground force and the wheel's weight (the wheel is carried across
     # the strut), less the wheel's own acceleration along the SDL; equivalently the axial strut
@@ -496,24 +463,31 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
     Mx = (rcy * Gbz - rcz * Gby) + (hy * wz - hz * wy)
     My = (rcz * Gbx - rcx * Gbz) + (hz * wx - hx * wz)
     Mz = (rcx * Gby - rcy * Gbx) + (hx * wy - hy * wx)
+    # not active: an attached wheel's whole weight is carried by the airframe, at the attachment
+    attached = S[i, ix.SP_ATTACHED, k] > 0.5
+    ax, ay, az = S[i, ix.SP_AX, k], S[i, ix.SP_AY, k], S[i, ix.SP_AZ, k]
+    Wx, Wy, Wz = (m2 * gbx, m2 * gby, m2 * gbz) if attached else (0.0, 0.0, 0.0)
+    Wmx, Wmy, Wmz = (ay * Wz - az * Wy, az * Wx - ax * Wz, ax * Wy - ay * Wx) if attached else (0.0, 0.0, 0.0)
 
     dS[i, ix.D_WOW, k] = 1.0 if contact else 0.0
     if diag:
         r_now = S[i, ix.SP_RT, k] if S[i, ix.SP_TIRE, k] > 0.5 else S[i, ix.SP_RR, k]
-        dS[i, ix.D_L, k] = Lc
+        dS[i, ix.D_L, k] = Lc if active else L
         dS[i, ix.D_LD, k] = ld_out
         dS[i, ix.D_LDD, k] = ldd
         dS[i, ix.D_ZG, k] = zg
-        dS[i, ix.D_F_OLEO, k] = f_strut
-        dS[i, ix.D_F_TIRE, k] = f_total
+        dS[i, ix.D_F_OLEO, k] = f_strut if active else 0.0
+        dS[i, ix.D_F_TIRE, k] = f_total if active else 0.0
         dS[i, ix.D_F_NORMAL, k] = n_force
         dS[i, ix.D_F_ROLL, k] = fx
-        dS[i, ix.D_F_SIDE, k] = fy + f_imp
-        dS[i, ix.D_PSI_T, k] = psi
+        dS[i, ix.D_F_SIDE, k] = fy + f_imp if active else 0.0
+        dS[i, ix.D_PSI_T, k] = psi if active else 0.0
         dS[i, ix.D_HUB_H, k] = hub_h
         dS[i, ix.D_BOTTOM_H, k] = hub_h - r_now
         dS[i, ix.D_MU_X, k] = mu_x
         dS[i, ix.D_MU_Y, k] = mu_y
+    if not active:
+        Fx, Fy, Fz, Mx, My, Mz = Wx, Wy, Wz, Wmx, Wmy, Wmz
     return Fx, Fy, Fz, Mx, My, Mz
 
 
