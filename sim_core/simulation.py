@@ -95,6 +95,7 @@ class Simulation:
             elif spec.trigger == "after_contact":
                 self._after_contact.append(spec)
         _dx, dS0, _dG, self.flags = self.evaluate()
+        self._load_step_kernel()
         # struts whose wheel starts on the runway (the runway condition's "just touching"): their
         # first contact is the aircraft settling, not a landing, so it makes no touchdown event
         # and "after touchdown" triggers count from the start
@@ -134,6 +135,13 @@ class Simulation:
         flags = np.zeros(ns + npts, dtype=np.int64)
         diagnostics(self.x, self.t, self.B, self.S, self.P, self.U, dx, dS, dG, flags)
         return dx, dS, dG, flags
+
+    def _load_step_kernel(self) -> None:
+        """Compile the stepping kernel (or load it from numba's cache) now, with the argument
+        types ``advance`` gives it, so that ``physics_wall_s`` and the summary's ``rt_factor``
+        time the physics loop only (on a fresh install the first compilation takes minutes)."""
+        run_aircraft(self.x.copy(), self.step, 0, self.dt, self.B, self.S, self.P, self.U, self.flags, 0,
+                     np.empty((0, record_width(len(self.strut_names)))), 0, self.peaks.copy())
 
     # --- inputs and failures ---------------------------------------------------------------
     def set_controls(self, **changes: Any) -> Controls:

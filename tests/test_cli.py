@@ -45,6 +45,29 @@ def test_run_writes_contract_outputs(tmp_path):
         assert c.returncode == 0 and "contract ok" in c.stdout, c.stdout
 
 
+_KERNEL_LOADED_BEFORE_THE_CLOCK = """
+from sim_core.physics.kernel import run_aircraft
+from sim_core.scenario import load_scenario
+from sim_core.simulation import Simulation
+assert run_aircraft.signatures == [], "compiled before the simulation was made"
+sim = Simulation(load_scenario(%r))
+assert len(run_aircraft.signatures) == 1, run_aircraft.signatures
+sim.advance(50)
+assert len(run_aircraft.signatures) == 1, "advance compiled the kernel for other argument types"
+print("ok")
+"""
+
+
+def test_the_step_kernel_is_compiled_before_the_physics_clock_starts():
+    """``rt_factor`` is the physics loop only (DESIGN: summary.json): making the simulation
+    compiles or loads the stepping kernel for the types ``advance`` passes, so the first chunk's
+    time does not include it (on a fresh install it took 144 s, and rest.toml's summary said 0.1x
+    real time). A fresh process, so that nothing else compiled the kernel first."""
+    p = subprocess.run([sys.executable, "-c", _KERNEL_LOADED_BEFORE_THE_CLOCK % str(SCEN / "rest.toml")],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0 and p.stdout.strip() == "ok", p.stderr[-2000:]
+
+
 def test_contract_check_finds_what_is_wrong(tmp_path):
     """The project's own contract check is not a rubber stamp: each kind of damage is named."""
     good = tmp_path / "good"
