@@ -95,7 +95,7 @@ class Simulation:
             elif spec.trigger == "after_contact":
                 self._after_contact.append(spec)
         _dx, dS0, _dG, self.flags = self.evaluate()
-        self._load_step_kernel()
+        self._step_kernel_loaded = False
         # struts whose wheel starts on the runway (the runway condition's "just touching"): their
         # first contact is the aircraft settling, not a landing, so it makes no touchdown event
         # and "after touchdown" triggers count from the start
@@ -137,9 +137,11 @@ class Simulation:
         return dx, dS, dG, flags
 
     def _load_step_kernel(self) -> None:
-        """Compile the stepping kernel (or load it from numba's cache) now, with the argument
-        types ``advance`` gives it, so that ``physics_wall_s`` and the summary's ``rt_factor``
-        time the physics loop only (on a fresh install the first compilation takes minutes)."""
+        """Compile the stepping kernel (or load it from numba's cache) before ``advance`` starts
+        its clock, with the argument types it passes, so that ``physics_wall_s`` and the
+        summary's ``rt_factor`` time the physics loop only (on a fresh install the first
+        compilation takes minutes). A zero-step call: nothing changes."""
+        self._step_kernel_loaded = True
         run_aircraft(self.x.copy(), self.step, 0, self.dt, self.B, self.S, self.P, self.U, self.flags, 0,
                      np.empty((0, record_width(len(self.strut_names)))), 0, self.peaks.copy())
 
@@ -416,6 +418,8 @@ class Simulation:
     def advance(self, n_steps: int, recorder=None) -> int:
         """Run up to ``n_steps`` steps, handling events at their exact step. Returns the steps
         taken (fewer only if the run stopped on a non-finite state)."""
+        if not self._step_kernel_loaded:
+            self._load_step_kernel()
         target = self.step + n_steps
         rec_every = recorder.record_every if recorder is not None else 0
         ns = len(self.strut_names)

@@ -46,23 +46,29 @@ def test_run_writes_contract_outputs(tmp_path):
 
 
 _KERNEL_LOADED_BEFORE_THE_CLOCK = """
-from sim_core.physics.kernel import run_aircraft
+from sim_core import simulation
+from sim_core.physics import kernel
 from sim_core.scenario import load_scenario
-from sim_core.simulation import Simulation
-assert run_aircraft.signatures == [], "compiled before the simulation was made"
-sim = Simulation(load_scenario(%r))
-assert len(run_aircraft.signatures) == 1, run_aircraft.signatures
+calls = []
+def timed(*args):   # every call advance makes: the kernel must be compiled before a timed one
+    calls.append((args[2], len(kernel.run_aircraft.signatures)))
+    return kernel.run_aircraft(*args)
+simulation.run_aircraft = timed
+sim = simulation.Simulation(load_scenario(%r))
 sim.advance(50)
-assert len(run_aircraft.signatures) == 1, "advance compiled the kernel for other argument types"
+sim.advance(50)
+assert calls[0] == (0, 0), calls            # the zero-step load, in a process that had not compiled it
+assert [c for c in calls[1:] if c[0] > 0] and all(c == (c[0], 1) for c in calls[1:]), calls
 print("ok")
 """
 
 
 def test_the_step_kernel_is_compiled_before_the_physics_clock_starts():
-    """``rt_factor`` is the physics loop only (DESIGN: summary.json): making the simulation
-    compiles or loads the stepping kernel for the types ``advance`` passes, so the first chunk's
-    time does not include it (on a fresh install it took 144 s, and rest.toml's summary said 0.1x
-    real time). A fresh process, so that nothing else compiled the kernel first."""
+    """``rt_factor`` is the physics loop only (DESIGN: summary.json): before its first timed
+    call ``Simulation.advance`` compiles or loads the stepping kernel with a zero-step call of the
+    same argument types, so no timed call compiles (on a fresh install the first one took 144 s,
+    and rest.toml's summary said 0.1x real time). A fresh process, so that nothing else compiled
+    the kernel first."""
     p = subprocess.run([sys.executable, "-c", _KERNEL_LOADED_BEFORE_THE_CLOCK % str(SCEN / "rest.toml")],
                        capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0 and p.stdout.strip() == "ok", p.stderr[-2000:]

@@ -25,7 +25,7 @@ def test_runner_output_bytes_unchanged(name, tmp_path):
     p = subprocess.run([sys.executable, "-m", "sim_core", "run", str(SCENARIOS / f"{name}.toml"), "--out", str(out),
                         "--quiet"], capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0, p.stderr
-    for fname, digest in GOLDEN[name].items():
-        got = hashlib.sha256((out / fname).read_bytes()).hexdigest()
-        known = [digest, *ALTERNATES.get(name, {}).get(fname, [])]
-        assert got in known, f"{name}/{fname} changed"
+    got = {fname: hashlib.sha256((out / fname).read_bytes()).hexdigest() for fname in GOLDEN[name]}
+    # the pins, or one machine's whole alternate set (never one machine's file with another's)
+    known = [GOLDEN[name], *ALTERNATES.get(name, [])]
+    assert got in known, f"{name}: " + ", ".join(f for f in got if got[f] != GOLDEN[name][f]) + " changed"
