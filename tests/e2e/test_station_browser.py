@@ -130,14 +130,26 @@ def test_gamepad_in_the_trainee_page_reaches_the_recorded_inputs(station, browse
 
 
 def test_held_brakes_release_to_the_pedals_before(station, browser):
-    """B (hold) brakes fully; released, the brakes return to where the pilot had them."""
+    """B (hold) brakes fully; released, the brakes return to where the pilot had them. Read from
+    the run's inputs.jsonl, every command in order: the hold lasts a quarter second, which a
+    frame polled every 100 ms on a loaded machine can miss."""
+    import json
     page = open_page(browser, station.ports[0])
     station.submit(SetControls.of(brake_left=0.2, brake_right=0.2))
     assert wait_until(page, lambda: station.sim.frame.controls["brake_left"] == 0.2)
+    run_dir = station.sim.run_dirs[-1]
+
+    def brakes():
+        lines = (run_dir / "inputs.jsonl").read_text().splitlines()
+        changes = [json.loads(l)["command"].get("changes", {}) for l in lines]
+        return [(c["brake_left"], c.get("brake_right")) for c in changes if "brake_left" in c]
+    assert brakes()[-1] == (0.2, 0.2)
     page.wait_for_timeout(300)
     page.mouse.click(400, 400)
     page.keyboard.press("b")
-    assert wait_until(page, lambda: station.sim.frame.controls["brake_left"] == 1.0)
+    assert wait_until(page, lambda: (1.0, 1.0) in brakes())
+    held = brakes().index((1.0, 1.0))
+    assert wait_until(page, lambda: (0.2, 0.2) in brakes()[held:], timeout_s=5.0), brakes()
     assert wait_until(page, lambda: station.sim.frame.controls["brake_left"] == 0.2, timeout_s=5.0)
     assert station.sim.frame.controls["brake_right"] == 0.2
     page.close()
