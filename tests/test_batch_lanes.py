@@ -94,9 +94,10 @@ def _single(state):
     return dx, dS, dG, flags, int(thr)
 
 
-def _block(states, diag):
+def _block(states, diag, width=BLK):
     """The states as the lanes of one block (repeated to fill it), as ``_batch_block`` lays
-    them out; returns the block's dX, dS, dG, flags and thr."""
+    them out, evaluated on its first ``width`` lanes; returns the block's dX, dS, dG, flags and
+    thr."""
     ns, npts = states[0][4].shape[0], states[0][5].shape[0]
     nx = states[0][1].shape[0]
     X = np.empty((nx, BLK))
@@ -119,7 +120,7 @@ def _block(states, diag):
     thr = np.zeros(BLK, dtype=np.int64)
     W = np.zeros((kernel.N_W, BLK))
     f = kernel.eval_block if diag else kernel.eval_block_stage
-    f(X, T, 0.0, B, S, P, U, pmax, dX, dS, dG, flags, thr, W)
+    f(X, T, 0.0, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, width)
     return dX, dS, dG, flags, thr
 
 
@@ -164,3 +165,23 @@ def test_every_lane_of_a_block_is_the_aircraft_alone(diag):
             assert _same_bits(dG[:, k], dG1), f"lane {k} ({name}): global diagnostics"
             assert flags[:, k].tolist() == flags1.tolist(), f"lane {k} ({name}): contact flags"
             assert thr[k] == thr1, f"lane {k} ({name}): threshold"
+
+
+@pytest.mark.parametrize("diag", [True, False], ids=["first stage", "later stages"])
+def test_a_narrow_block_computes_its_own_lanes_and_touches_no_other(diag):
+    """A block of fewer aircraft runs on fewer lanes (``kernel.block_width``): those lanes are
+    the aircraft alone, bit for bit, and the lanes beyond its width keep what they held."""
+    states = _states()
+    width = kernel.block_width(len(states))
+    assert len(states) <= width < BLK and width % kernel.LANE_GROUP == 0
+    dX, dS, dG, flags, thr = _block(states, diag, width)
+    for k in range(width):
+        name = states[k % len(states)][0]
+        dx1, dS1, _dG1, flags1, _thr1 = _single(states[k % len(states)])
+        assert _same_bits(dX[:, k], dx1), f"lane {k} ({name}): state derivative"
+        if diag:
+            assert _same_bits(dS[:, :, k], dS1), f"lane {k} ({name}): strut diagnostics"
+            assert flags[:, k].tolist() == flags1.tolist(), f"lane {k} ({name}): contact flags"
+    assert np.isnan(dX[:, width:]).all() and np.isnan(dS[:, :, width:]).all()
+    if diag:
+        assert np.isnan(dG[:, width:]).all() and (flags[:, width:] == -7).all()

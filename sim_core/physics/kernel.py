@@ -75,6 +75,16 @@ STRUCT_SKIP_M = -1e-6
 # of those). A last, partial block is padded with idle lanes.
 BATCH_BLOCK = 32
 _BLK = BATCH_BLOCK
+# A block's lanes come in groups of this many (AVX2's doubles per instruction): a block of m
+# aircraft runs on block_width(m) lanes, its loops over lanes without a scalar remainder.
+LANE_GROUP = 4
+
+
+@njit(cache=True, nogil=True)
+def block_width(m):
+    """The lanes a block of ``m`` aircraft (1 to ``BATCH_BLOCK``) runs on: ``m`` rounded up to
+    a multiple of ``LANE_GROUP``."""
+    return min(_BLK, -(-m // LANE_GROUP) * LANE_GROUP)
 
 
 def record_width(n_struts: int) -> int:
@@ -559,24 +569,25 @@ N_W = 48
 
 
 @njit(**_NORC)
-def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_):
-    """``eval_lane`` for every lane of a block (``BATCH_BLOCK`` lanes) at times ``T + toff``, part
-    by part: one loop over the lanes per part (the arithmetic ones vectorise), intermediate
-    values in ``W``; the same operations in the same order per lane. ``thr[k]``: 1 if a
-    threshold is exceeded."""
-    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, True)
+def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m):
+    """``eval_lane`` for the first ``m`` lanes of a block (arrays of ``BATCH_BLOCK`` lanes; ``m``
+    at most that, best a multiple of the vector width) at times ``T + toff``, part by part: one
+    loop over the lanes per part (the arithmetic ones vectorise), intermediate values in ``W``;
+    the same operations in the same order per lane. ``thr[k]``: 1 if a threshold is
+    exceeded."""
+    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, True)
 
 
 @njit(**_NORC)
-def eval_block_stage(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_):
+def eval_block_stage(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m):
     """``eval_block`` without the diagnostics (RK4's stages 2-4, as ``eval_one_stage``): the same
     ``dX``; the flags, thresholds and diagnostics are not filled (``dS``'s weight on wheels
     is)."""
-    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, False)
+    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, False)
 
 
 @njit(**_LANE)
-def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, diag):
+def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, diag):
     """The body of ``eval_block`` (``diag``: a constant, as in ``eval_lane``)."""
     # the same arrays with the lane count as a compile-time constant (see BATCH_BLOCK)
     X = reshape_unchecked(X_, (X_.shape[0], _BLK), (_BLK * 8, 8))
@@ -592,7 +603,6 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
     thr = reshape_unchecked(thr_, (_BLK,), (8,))
     T = reshape_unchecked(T_, (_BLK,), (8,))
     W = reshape_unchecked(W_, (N_W, _BLK), (_BLK * 8, 8))
-    m = _BLK
     ns = S.shape[0]
     npts = P.shape[0]
     for k in range(m):
@@ -690,12 +700,15 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
 @njit(**_NORC)
 def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, which, n_rec, peaks, done,
                reason, k1_, k2_, k3_, k4_, xt_, x_prev_, dS, dS_tmp, dG, dG_tmp, flags, flags_tmp, thr,
-               thr_tmp, W, T, act_, total_, pmax, min_active, ev_step, ev_flags, ev_x, n_ev):
+               thr_tmp, W, T, act_, total_, pmax, min_active, ev_step, ev_flags, ev_x, n_ev, m):
     """``run_aircraft``'s loop for the block's lanes, all advancing together: lane k is aircraft
     ``which[k]`` of ``rec`` and ``peaks``; a lane that stops (its steps done, an event, a
     non-finite state) keeps its state and the others go on. Fills ``done``, ``reason`` and
-    ``n_rec`` per lane. Every array has ``BATCH_BLOCK`` lanes. Once fewer than ``min_active``
-    lanes are still going, the block stops: those lanes get ``reason`` -1 ("paused", after
+    ``n_rec`` per lane. Every array has ``BATCH_BLOCK`` lanes, of which the first ``m`` (a
+    multiple of 4, the vector width of AVX2, at most ``BATCH_BLOCK``) are the block's: the loops
+    over lanes run over those only, so a narrow block costs in proportion to its width (issue
+    17: 100 variants on two cores as four blocks of 24-28 lanes, not three full blocks and one of
+    4 lanes that costs as much). Once fewer than ``min_active`` lanes are still going, the block stops: those lanes get ``reason`` -1 ("paused", after
     ``done`` steps) and the caller finishes them one by one.
 
     Contact events (a weight-on-wheels or structure-contact flag change) are kept in the
@@ -705,7 +718,6 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
     and relaunched it (the same operations on the same state, so the same bytes). With no room,
     the lane stops there as ``run_aircraft`` does."""
     nx = X_.shape[0]
-    m = _BLK
     X = reshape_unchecked(X_, (nx, _BLK), (_BLK * 8, 8))
     k1 = reshape_unchecked(k1_, (nx, _BLK), (_BLK * 8, 8))
     k2 = reshape_unchecked(k2_, (nx, _BLK), (_BLK * 8, 8))
@@ -742,7 +754,7 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
                     done[k] = i
                     reason[k] = -1
             break
-        eval_block(X_, T, 0.0, B, S, P, U, pmax, k1_, dS, dG, flags, thr, W)
+        eval_block(X_, T, 0.0, B, S, P, U, pmax, k1_, dS, dG, flags, thr, W, m)
         n_act = 0
         for k in range(m):   # events, peaks and recording, lane by lane
             if act[k] == 0:
@@ -787,15 +799,15 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
             for k in range(m):
                 x_prev[j, k] = X[j, k]
                 xt[j, k] = X[j, k] + half * k1[j, k]
-        eval_block_stage(xt_, T, half, B, S, P, U, pmax, k2_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
+        eval_block_stage(xt_, T, half, B, S, P, U, pmax, k2_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W, m)
         for j in range(nx):
             for k in range(m):
                 xt[j, k] = X[j, k] + half * k2[j, k]
-        eval_block_stage(xt_, T, half, B, S, P, U, pmax, k3_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
+        eval_block_stage(xt_, T, half, B, S, P, U, pmax, k3_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W, m)
         for j in range(nx):
             for k in range(m):
                 xt[j, k] = X[j, k] + dt * k3[j, k]
-        eval_block_stage(xt_, T, dt, B, S, P, U, pmax, k4_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W)
+        eval_block_stage(xt_, T, dt, B, S, P, U, pmax, k4_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W, m)
         for k in range(m):
             total[k] = 0.0
         for j in range(nx):
@@ -830,33 +842,68 @@ BLOCK_LANE_COST = 0.4
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def split_blocks(n_in, nb, packed):
+    """Block boundaries for the first ``n_in`` aircraft in ``nb`` blocks (``nb`` + 1 values,
+    from 0 to ``n_in``): ``packed``, full blocks of ``BATCH_BLOCK`` and the rest in the last;
+    else in groups of ``LANE_GROUP`` shared as evenly as the blocks allow (the first ones one
+    group more), the last block taking what is left."""
+    first = np.zeros(nb + 1, dtype=np.int64)
+    units = -(-n_in // LANE_GROUP)
+    for b in range(nb):
+        if packed:
+            size = _BLK
+        else:
+            size = LANE_GROUP * (units // nb + (1 if b < units % nb else 0))
+        first[b + 1] = min(n_in, first[b] + size)
+    first[nb] = n_in
+    return first
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def plan_batch(steps, n_threads, lane_cost):
     """How ``run_batch`` shares out aircraft whose steps to take are ``steps`` (in order, all
-    > 0) among ``n_threads`` cores: the first ``n_blocks`` x ``BATCH_BLOCK`` of them (or all,
-    the last block partial) run in blocks, the rest one by one. The items (blocks 0 ..
-    n_blocks - 1, then the single aircraft) are dealt largest first to the least loaded core
-    (a block costs ``BATCH_BLOCK`` x ``lane_cost`` lane-steps of its longest lane, used or
-    not; an aircraft alone its steps; of equally loaded cores, the one with fewer items), for
-    each number of blocks from all of them down to a few blocks' worth of single aircraft per
-    core; the split with the least loaded busiest core wins (more blocks on a tie). Returns
-    (n_blocks, items core by core, core c's items in ``order[start[c]:start[c + 1]]``)."""
+    > 0) among ``n_threads`` cores: the first of them run in ``n_blocks`` blocks (block b the
+    aircraft ``first[b]:first[b + 1]``, at most ``BATCH_BLOCK``), the rest, from
+    ``first[n_blocks]`` on, one by one. The items (blocks 0 .. n_blocks - 1, then the single
+    aircraft) are dealt largest first to the least loaded core (a block of m aircraft costs
+    ``block_width(m)`` x ``lane_cost`` lane-steps of its longest lane; an aircraft alone its
+    steps; of equally loaded cores, the one with fewer items). The candidates: for each number
+    of blocks from all of them down to a few blocks' worth of single aircraft per core, the
+    aircraft they can hold, in full blocks (the last one partial) or shared evenly among them;
+    and every aircraft shared evenly among up to ``n_threads`` - 1 more blocks (so that each
+    core can have as many). The split with the least loaded busiest core wins (of equal ones the
+    first, in that order). Returns (n_blocks, first, items core by core: core c's in ``order[start[c]:start[c +
+    1]]``)."""
     n = steps.shape[0]
     full = n // _BLK
     top = (n + _BLK - 1) // _BLK
     low = max(0, full - 4 * n_threads)
+    n_fewer = 2 * (top - low + 1)
+    n_more = n_threads - 1 if n >= LANE_GROUP * (top + n_threads - 1) else 0
     best = np.inf
-    n_blocks = top
+    n_blocks = 0
+    best_first = np.zeros(1, dtype=np.int64)
     order = np.empty(0, dtype=np.int64)
     start = np.zeros(n_threads + 1, dtype=np.int64)
-    for nb in range(top, low - 1, -1):
-        in_blocks = min(n, nb * _BLK)
+    for cand in range(n_fewer + n_more):
+        if cand < n_fewer:
+            nb = top - cand // 2
+            packed = cand % 2 == 0
+            in_blocks = min(n, nb * _BLK)
+            if not packed and in_blocks == nb * _BLK:
+                continue   # the same blocks as packed
+        else:
+            nb = top + 1 + cand - n_fewer
+            packed = False
+            in_blocks = n
+        first = split_blocks(in_blocks, nb, packed)
         n_items = nb + n - in_blocks
         cost = np.empty(n_items)
         for b in range(nb):
             longest = 0
-            for q in range(b * _BLK, min(n, (b + 1) * _BLK)):
+            for q in range(first[b], first[b + 1]):
                 longest = max(longest, steps[q])
-            cost[b] = lane_cost * _BLK * longest
+            cost[b] = lane_cost * block_width(first[b + 1] - first[b]) * longest
         for q in range(in_blocks, n):
             cost[nb + q - in_blocks] = steps[q]
         by_cost = np.argsort(-cost)
@@ -875,6 +922,7 @@ def plan_batch(steps, n_threads, lane_cost):
         if span < best * (1.0 - 1e-9):
             best = span
             n_blocks = nb
+            best_first = first
             start = np.zeros(n_threads + 1, dtype=np.int64)
             for c in range(n_threads):
                 start[c + 1] = start[c] + counts[c]
@@ -884,7 +932,7 @@ def plan_batch(steps, n_threads, lane_cost):
                 item = by_cost[q]
                 order[fill[core[item]]] = item
                 fill[core[item]] += 1
-    return n_blocks, order, start
+    return n_blocks, best_first, order, start
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
@@ -918,15 +966,14 @@ def run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     todo = todo[:n_todo]
     if n_todo == 0:
         return
-    n_blocks, order, start = plan_batch(n_steps[todo], n_threads, lane_cost)
-    in_blocks = min(n_todo, n_blocks * _BLK)
+    n_blocks, first, order, start = plan_batch(n_steps[todo], n_threads, lane_cost)
+    in_blocks = first[n_blocks]
     for c in prange(n_threads):
         for q in range(start[c], start[c + 1]):
             item = order[q]
             if item < n_blocks:
-                first = item * _BLK
                 _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks,
-                             out, todo[first:min(n_todo, first + _BLK)], ev_step, ev_flags, ev_x, n_ev)
+                             out, todo[first[item]:first[item + 1]], ev_step, ev_flags, ev_x, n_ev)
             else:
                 a = todo[in_blocks + item - n_blocks]
                 done, reason, nrec = _run_single(X[a], step0[a], n_steps[a], dt, B[a], S[a], P[a], U[a],
@@ -984,8 +1031,9 @@ def _run_single(x, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n
 def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out, which,
                  ev_step, ev_flags, ev_x, n_ev):
     """One block of ``run_batch``: the aircraft ``which`` (at most ``BATCH_BLOCK``) copied into
-    the kernel's layout, advanced by ``_run_block``, copied back. Idle lanes pad a partial
-    block (copies of its first aircraft that take no step)."""
+    the kernel's layout, advanced by ``_run_block`` on ``block_width(len(which))`` lanes,
+    copied back. Idle lanes pad the block to that width (copies of its first aircraft that
+    take no step)."""
     nx = X.shape[1]
     ns = S.shape[1]
     nsp = ix.N_STRUT_PARAMS   # packed; the derived parameters are appended (derive_params)
@@ -994,6 +1042,7 @@ def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
     nu = U.shape[1]
     nf = flags_prev.shape[1]
     m = which.shape[0]
+    width = block_width(m)
     Xb = np.empty((nx, _BLK))
     Bb = np.empty((ix.N_BODY_EXT, _BLK))
     Sb = np.empty((ns, ix.N_STRUT_EXT, _BLK))
@@ -1004,7 +1053,7 @@ def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
     ns_b = np.zeros(_BLK, dtype=np.int64)   # idle lanes (k >= m) take no step
     nr = np.zeros(_BLK, dtype=np.int64)
     lanes = np.empty(_BLK, dtype=np.int64)
-    for k in range(_BLK):
+    for k in range(width):
         a = which[k] if k < m else which[0]
         lanes[k] = a
         for j in range(nx):
@@ -1035,8 +1084,8 @@ def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
                np.zeros((ix.N_GLOBAL_DIAG, _BLK)), np.zeros((nf, _BLK), dtype=np.int64),
                np.zeros((nf, _BLK), dtype=np.int64), np.zeros(_BLK, dtype=np.int64),
                np.zeros(_BLK, dtype=np.int64), np.zeros((N_W, _BLK)), np.zeros(_BLK),
-               np.zeros(_BLK, dtype=np.int64), np.zeros(_BLK), np.zeros((6, _BLK)), _BLK // 4, ev_step,
-               ev_flags, ev_x, n_ev)
+               np.zeros(_BLK, dtype=np.int64), np.zeros(_BLK), np.zeros((6, _BLK)), max(2, width // 4),
+               ev_step, ev_flags, ev_x, n_ev, width)
     for k in range(m):
         a = which[k]
         for j in range(nx):
