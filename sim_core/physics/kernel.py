@@ -18,8 +18,8 @@ Layout and speed (issue 17)
 Inside the kernel every array has the aircraft last ("structure of arrays"): the state is
 ``X[j, k]`` for state j of aircraft ("lane") k, the parameters ``B[j, k]``, ``S[i, j, k]``,
 ``P[j, c, k]``, the inputs ``U[j, k]``. One aircraft is one lane (K = 1, views of its own arrays);
-``run_batch`` copies blocks of ``BATCH_BLOCK`` aircraft into this layout and advances a whole
-block together, stage by stage, with one loop over the lanes around each part (kinematics,
+``run_batch`` copies blocks of up to ``BATCH_BLOCK`` aircraft (a block's lanes in groups of four,
+``block_width``) into this layout and advances a whole block together, stage by stage, with one loop over the lanes around each part (kinematics,
 aerodynamics, each strut, each structure point, rigid body, RK4 sums), so that the compiler
 vectorises those loops (4 lanes per AVX2 instruction here). Only aircraft with steps to take get
 a lane, and a block whose lanes have mostly stopped (events) hands the last few to the
@@ -72,7 +72,8 @@ STRUCT_SKIP_M = -1e-6
 # Aircraft per block of the batch kernel: a compile-time constant (a multiple of the vector
 # width), so that the rows of a block's arrays lie a known distance apart and the compiler can
 # vectorise the loops over lanes without run-time overlap checks (it gives up after a handful
-# of those). A last, partial block is padded with idle lanes.
+# of those). A block of fewer aircraft runs on fewer lanes (``block_width``: its loops stop at
+# its width), its last lanes idle up to a multiple of LANE_GROUP.
 BATCH_BLOCK = 32
 _BLK = BATCH_BLOCK
 # A block's lanes come in groups of this many (AVX2's doubles per instruction): a block of m
@@ -708,7 +709,8 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
     multiple of 4, the vector width of AVX2, at most ``BATCH_BLOCK``) are the block's: the loops
     over lanes run over those only, so a narrow block costs in proportion to its width (issue
     17: 100 variants on two cores as four blocks of 24-28 lanes, not three full blocks and one of
-    4 lanes that costs as much). Once fewer than ``min_active`` lanes are still going, the block stops: those lanes get ``reason`` -1 ("paused", after
+    4 lanes that costs as much). Once fewer than ``min_active`` lanes are still going, the block
+    stops: those lanes get ``reason`` -1 ("paused", after
     ``done`` steps) and the caller finishes them one by one.
 
     Contact events (a weight-on-wheels or structure-contact flag change) are kept in the
