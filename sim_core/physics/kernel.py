@@ -18,9 +18,10 @@ Layout and speed (issue 17)
 Inside the kernel every array has the aircraft last ("structure of arrays"): the state is
 ``X[j, k]`` for state j of aircraft ("lane") k, the parameters ``B[j, k]``, ``S[i, j, k]``,
 ``P[j, c, k]``, the inputs ``U[j, k]``. One aircraft is one lane (K = 1, views of its own arrays);
-``run_batch`` copies blocks of up to ``BATCH_BLOCK`` aircraft (a block's lanes in groups of four,
-``block_width``) into this layout and advances a whole block together, stage by stage, with one loop over the lanes around each part (kinematics,
-aerodynamics, each strut, each structure point, rigid body, RK4 sums), so that the compiler
+``run_batch`` copies blocks of up to ``BATCH_BLOCK`` aircraft (a block's lanes in groups of
+four, ``block_width``) into this layout and advances a whole block together, stage by stage,
+with one loop over the lanes around each part (kinematics, aerodynamics, each strut, each
+structure point, rigid body, RK4 sums), so that the compiler
 vectorises those loops (4 lanes per AVX2 instruction here). Only aircraft with steps to take get
 a lane, and a block whose lanes have mostly stopped (events) hands the last few to the
 one-aircraft loop, so idle lanes cost little. ``plan_batch`` decides which aircraft run in
@@ -874,8 +875,8 @@ def plan_batch(steps, n_threads, lane_cost):
     aircraft they can hold, in full blocks (the last one partial) or shared evenly among them;
     and every aircraft shared evenly among up to ``n_threads`` - 1 more blocks (so that each
     core can have as many). The split with the least loaded busiest core wins (of equal ones the
-    first, in that order). Returns (n_blocks, first, items core by core: core c's in ``order[start[c]:start[c +
-    1]]``)."""
+    first, in that order). Returns (n_blocks, first, items core by core: core c's in
+    ``order[start[c]:start[c + 1]]``)."""
     n = steps.shape[0]
     full = n // _BLK
     top = (n + _BLK - 1) // _BLK
