@@ -9,6 +9,7 @@ state vector, the step counter, the inputs, the failure manager and the event li
 """
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections import deque
@@ -42,6 +43,10 @@ _STOP_NAMES = {ix.STOP_DONE: "done", ix.STOP_WOW: "wow", ix.STOP_STRUCT: "struct
 
 class SimulationError(RuntimeError):
     """The physics produced a non-finite state; the last good state is kept."""
+
+
+# a kernel load that took this long compiled (a load from numba's cache takes milliseconds) [s]
+COMPILED_S = 1.0
 
 
 class Simulation:
@@ -140,10 +145,16 @@ class Simulation:
         """Compile the stepping kernel (or load it from numba's cache) before ``advance`` starts
         its clock, with the argument types it passes, so that ``physics_wall_s`` and the
         summary's ``rt_factor`` time the physics loop only (on a fresh install the first
-        compilation takes minutes). A zero-step call: nothing changes."""
+        compilation takes minutes). A zero-step call: nothing changes. A compilation leaves
+        millions of objects to Python's garbage collector, whose next full collections would fall
+        in the clock (a cold run of rest.toml timed 52 ms of physics, 27 ms warm): after one,
+        they are collected here."""
         self._step_kernel_loaded = True
+        t0 = time.perf_counter()
         run_aircraft(self.x.copy(), self.step, 0, self.dt, self.B, self.S, self.P, self.U, self.flags, 0,
                      np.empty((0, record_width(len(self.strut_names)))), 0, self.peaks.copy())
+        if time.perf_counter() - t0 > COMPILED_S:
+            gc.collect()
 
     # --- inputs and failures ---------------------------------------------------------------
     def set_controls(self, **changes: Any) -> Controls:

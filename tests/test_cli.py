@@ -46,6 +46,7 @@ def test_run_writes_contract_outputs(tmp_path):
 
 
 _KERNEL_LOADED_BEFORE_THE_CLOCK = """
+import gc
 from sim_core import simulation
 from sim_core.physics import kernel
 from sim_core.scenario import load_scenario
@@ -53,12 +54,19 @@ calls = []
 def timed(*args):   # every call advance makes: the kernel must be compiled before a timed one
     calls.append((args[2], len(kernel.run_aircraft.signatures)))
     return kernel.run_aircraft(*args)
+collect = gc.collect
+def collected(*args):
+    calls.append("gc")
+    return collect(*args)
 simulation.run_aircraft = timed
+simulation.gc.collect = collected
 sim = simulation.Simulation(load_scenario(%r))
 sim.advance(50)
 sim.advance(50)
 assert calls[0] == (0, 0), calls            # the zero-step load, in a process that had not compiled it
-assert [c for c in calls[1:] if c[0] > 0] and all(c == (c[0], 1) for c in calls[1:]), calls
+rest = calls[2:] if %r else calls[1:]      # after a compilation, its garbage collected, then the clock
+assert calls[1:2] == (["gc"] if %r else [(50, 1)]), calls
+assert [c for c in rest if c[0] > 0] and all(c == (c[0], 1) for c in rest), calls
 print("ok")
 """
 
@@ -69,8 +77,21 @@ def test_the_step_kernel_is_compiled_before_the_physics_clock_starts():
     same argument types, so no timed call compiles (on a fresh install the first one took 144 s,
     and rest.toml's summary said 0.1x real time). A fresh process, so that nothing else compiled
     the kernel first."""
-    p = subprocess.run([sys.executable, "-c", _KERNEL_LOADED_BEFORE_THE_CLOCK % str(SCEN / "rest.toml")],
-                       capture_output=True, text=True, cwd=ROOT)
+    script = _KERNEL_LOADED_BEFORE_THE_CLOCK % (str(SCEN / "rest.toml"), False, False)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0 and p.stdout.strip() == "ok", p.stderr[-2000:]
+
+
+def test_a_compiling_kernel_load_collects_its_garbage_before_the_clock(tmp_path):
+    """On a fresh install (an empty numba cache: a compilation of a few minutes) the load leaves
+    millions of objects to the garbage collector; ``advance`` collects them before its first
+    timed call, so that no full collection falls in ``physics_wall_s`` (a cold rest.toml timed
+    52 ms of physics against 27 ms warm). With the cache warm, no collection is made (the test
+    above)."""
+    import os
+    script = _KERNEL_LOADED_BEFORE_THE_CLOCK % (str(SCEN / "rest.toml"), True, True)
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "xdg"))
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, env=env)
     assert p.returncode == 0 and p.stdout.strip() == "ok", p.stderr[-2000:]
 
 
