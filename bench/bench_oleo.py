@@ -56,7 +56,7 @@ def kernel_timer(aircraft: str, scenario: str, n_steps: int):
         x = sim.x.copy()
         c0 = time.thread_time()
         done, _reason, _ = run_aircraft(x, sim.step, n_steps, sim.dt, sim.B, sim.S, sim.P, sim.U, sim.flags, 0,
-                                        rec, 0, peaks)
+                                        rec, 0, peaks, 0, 0.0, 0.0)
         cpu = time.thread_time() - c0
         assert done == n_steps, f"{aircraft} stopped early"
         return cpu / done * 1e9

@@ -93,7 +93,7 @@ def batch_vs_single(n_aircraft: int, n_steps: int, repeats: int) -> dict:
         x = sim.x.copy()
         w0, c0 = time.perf_counter(), time.thread_time()
         done, _reason, _ = run_aircraft(x, sim.step, 10 * n_steps, sim.dt, sim.B, sim.S, sim.P, sim.U,
-                                        sim.flags, 0, rec1, 0, peaks1)
+                                        sim.flags, 0, rec1, 0, peaks1, 0, 0.0, 0.0)
         wall, cpu = time.perf_counter() - w0, time.thread_time() - c0
         assert done == 10 * n_steps, "single aircraft stopped early"
         return wall / done * 1e6, cpu / done * 1e6

@@ -137,7 +137,7 @@ def profile(sim, n: int = 20000, repeats: int = 7) -> tuple[dict[str, float], fl
     def step(rec_every):
         x = xs[-1].copy()
         done, reason, _ = run_aircraft(x, sim.step, n_steps, sim.dt, sim.B, sim.S, sim.P, sim.U, flags,
-                                       rec_every, rec if rec_every else norec, 0, peaks)
+                                       rec_every, rec if rec_every else norec, 0, peaks, 0, 0.0, 0.0)
         assert done == n_steps, f"the profile's run stopped ({reason})"
 
     jobs = {

@@ -38,7 +38,7 @@ _AXIS_INDEX = {"throttle": ix.IN_THROTTLE, "elevator": ix.IN_ELEVATOR, "aileron"
                "rudder": ix.IN_RUDDER, "steering": ix.IN_STEERING, "brake_left": ix.IN_BRAKE_L,
                "brake_right": ix.IN_BRAKE_R}
 _STOP_NAMES = {ix.STOP_DONE: "done", ix.STOP_WOW: "wow", ix.STOP_STRUCT: "structure",
-               ix.STOP_THRESHOLD: "threshold", ix.STOP_NONFINITE: "nonfinite"}
+               ix.STOP_THRESHOLD: "threshold", ix.STOP_NONFINITE: "nonfinite", ix.STOP_EDGE: "edge"}
 
 
 class SimulationError(RuntimeError):
@@ -152,7 +152,8 @@ class Simulation:
         self._step_kernel_loaded = True
         t0 = time.perf_counter()
         run_aircraft(self.x.copy(), self.step, 0, self.dt, self.B, self.S, self.P, self.U, self.flags, 0,
-                     np.empty((0, record_width(len(self.strut_names)))), 0, self.peaks.copy())
+                     np.empty((0, record_width(len(self.strut_names)))), 0, self.peaks.copy(), 0,
+                     RUNWAY_LENGTH_M, RUNWAY_WIDTH_M / 2)
         if time.perf_counter() - t0 > COMPILED_S:
             gc.collect()
 
@@ -437,8 +438,9 @@ class Simulation:
         while self.step < target and self.stopped_reason is None:
             self._due_now()
             stop_at = self._next_stop(target)
-            if self._on_ground():   # look for a runway excursion at least every EXCURSION_CHECK_S
-                stop_at = min(stop_at, self.step + max(1, int(round(EXCURSION_CHECK_S / self.dt))))
+            # on the ground, a runway excursion is looked for at least every EXCURSION_CHECK_S:
+            # the kernel stops at those steps when the centre is off the runway (STOP_EDGE)
+            edge_every = max(1, int(round(EXCURSION_CHECK_S / self.dt))) if self._on_ground() else 0
             chunk = stop_at - self.step
             if chunk <= 0:
                 continue
@@ -450,7 +452,8 @@ class Simulation:
             t0 = time.perf_counter()
             start = self.step
             done, reason, nrec = run_aircraft(self.x, self.step, chunk, self.dt, self.B, self.S, self.P,
-                                              self.U, self.flags, rec_every, rec, 0, self.peaks)
+                                              self.U, self.flags, rec_every, rec, 0, self.peaks, edge_every,
+                                              RUNWAY_LENGTH_M, RUNWAY_WIDTH_M / 2)
             self.physics_wall_s += time.perf_counter() - t0
             # the row of a step that crossed a threshold was written before the threshold's
             # failure (below): the kernel's second row for that step is left out
@@ -461,7 +464,7 @@ class Simulation:
             self.step += done
             if self._on_ground():
                 self._check_excursion()
-            if reason == ix.STOP_DONE:
+            if reason == ix.STOP_DONE or reason == ix.STOP_EDGE:
                 continue
             crossing = None
             if reason == ix.STOP_THRESHOLD and recorder is not None and self.step % rec_every == 0:

@@ -7,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from conftest import at, simulate
+from conftest import SCENARIOS, at, simulate
+
 from sim_core.config import ConfigError
 from sim_core.failures import FailureSpec
 from sim_core.params import load_aircraft
-from sim_core.scenario import load_scenario
+from sim_core.scenario import load_scenario, parse_set_args
 from sim_core.simulation import Simulation
 
 AC = load_aircraft("bizjet")
@@ -281,3 +282,79 @@ def test_runway_excursions_are_events():
     # staying on the runway: none
     sim, _tel = simulate("rest.toml", ["duration_s=3"])
     assert not [e for e in sim.events if e["type"] == "excursion"]
+
+
+@pytest.mark.parametrize("sets, where", [
+    (["initial.x_m=2440.0", "initial.forward_speed_mps=40.0"], "overrun"),
+    (["initial.y_m=20.0", "initial.forward_speed_mps=20.0", "controls.steering=1.0"], "right edge"),
+])
+def test_excursions_are_found_at_the_steps_where_every_check_stopped_the_kernel(sets, where, monkeypatch):
+    """On the ground the kernel stops at a 0.1 s excursion check only where the centre is off the
+    runway (``STOP_EDGE``); before, the simulation stopped it at every check. The reference run
+    makes the kernel stop at every check (a runway end before the threshold): the events, their
+    steps and values, and the state must be the same, with far fewer kernel calls while on the
+    runway (off it, every check stops the kernel in both)."""
+    from sim_core import simulation
+    scen = load_scenario(SCENARIOS / "rest.toml", parse_set_args(sets + ["duration_s=4"]))
+    calls = []
+    kernel_run = simulation.run_aircraft
+
+    def counted(*args):
+        calls.append(args[1])
+        return kernel_run(*args)
+
+    def every_check(*args):   # edge_x_m below 0: every check finds the centre off the runway
+        calls.append(args[1])
+        return kernel_run(*args[:-2], -1.0, args[-1])
+
+    runs = {}
+    for name, wrapper in (("kernel", counted), ("every check", every_check)):
+        monkeypatch.setattr(simulation, "run_aircraft", wrapper)
+        sim = Simulation(scen)
+        calls.clear()
+        sim.advance(4000)
+        runs[name] = (sim, list(calls))   # the step each call started at
+    (sim, starts), (ref, ref_starts) = runs["kernel"], runs["every check"]
+    assert sim.step == ref.step == 4000
+    assert [e["where"] for e in sim.events if e["type"] == "excursion"] == [where]
+    assert sim.events == ref.events
+    assert np.array_equal(sim.x, ref.x)
+    off_step = round(next(e["t_s"] for e in sim.events if e["type"] == "excursion") / sim.dt)
+    before = [s for s in starts if s < off_step]
+    assert len(before) <= 3 and len([s for s in ref_starts if s < off_step]) >= off_step // 100, (starts, ref_starts)
+
+
+def test_the_kernel_stops_at_the_first_edge_check_off_the_runway():
+    """``run_aircraft`` with ``edge_every``: it stops at the first multiple of ``edge_every``
+    steps (from its first step) at which the centre is past the far end, with the state an
+    uninterrupted run has at that step; with ``edge_every`` 0 it runs through."""
+    from sim_core.physics import kernel
+    from sim_core.physics import layout as ix
+    scen = load_scenario(SCENARIOS / "rest.toml",
+                         parse_set_args(["initial.x_m=2440.0", "initial.forward_speed_mps=40.0"]))
+    sim = Simulation(scen)
+    sim.advance(10)   # past the contact events of the first steps
+    ns = len(sim.strut_names)
+    rec = np.empty((0, kernel.record_width(ns)))
+
+    def run(n, every, x_max=2500.0):
+        x = sim.x.copy()
+        done, reason, _ = kernel.run_aircraft(x, sim.step, n, sim.dt, sim.B, sim.S, sim.P, sim.U, sim.flags,
+                                              0, rec, 0, np.zeros((ns, 2)), every, x_max, 22.5)
+        return x, done, reason
+
+    xs = {}   # the centre after each 100 steps, uninterrupted runs
+    for n in range(100, 3100, 100):
+        x, done, reason = run(n, 0)
+        assert (done, reason) == (n, ix.STOP_DONE)
+        xs[n] = x
+    first_off = min(n for n, x in xs.items() if x[ix.X_N] > 2500.0)
+    assert 1000 <= first_off <= 2000   # 60 m at about 40 m/s
+    x, done, reason = run(3000, 100)
+    assert (done, reason) == (first_off, ix.STOP_EDGE)
+    assert np.array_equal(x, xs[first_off])
+    # checks every 300 steps: the first multiple of 300 off the runway
+    x, done, reason = run(3000, 300)
+    assert (done, reason) == (min(n for n in xs if n % 300 == 0 and n >= first_off), ix.STOP_EDGE)
+    # the runway's end given as far away: no stop
+    assert run(3000, 100, x_max=1e9)[1:] == (3000, ix.STOP_DONE)

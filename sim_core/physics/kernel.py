@@ -454,8 +454,8 @@ def record_row(rec, a, n, t, X, k, dG, dS, U):
 
 # --- one aircraft ---------------------------------------------------------------------------------
 @njit(**_NORC)
-def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks,
-              k1, k2, k3, k4, xt, x_prev, dS, dS_tmp, dG, dG_tmp, flags, flags_tmp, pmax):
+def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, edge_every,
+              edge_x_m, edge_y_m, k1, k2, k3, k4, xt, x_prev, dS, dS_tmp, dG, dG_tmp, flags, flags_tmp, pmax):
     """``run_aircraft``'s loop on lane 0 of arrays with the aircraft last (K = 1)."""
     nx = X.shape[0]
     ns = S.shape[0]
@@ -472,6 +472,7 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     n_rec = n_rec0
     half = 0.5 * dt
     point_extent(P, pmax, 0)
+    to_edge_check = edge_every
     for i in range(n_steps):
         step = step0 + i
         t = step * dt
@@ -510,11 +511,18 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
             for j in range(nx):
                 X[j, 0] = x_prev[j, 0]
             return i, ix.STOP_NONFINITE, n_rec
+        to_edge_check -= 1
+        if to_edge_check == 0:   # an excursion check (edge_every > 0): the centre off the runway
+            to_edge_check = edge_every
+            xn, ye = X[ix.X_N, 0], X[ix.X_E, 0]
+            if (xn > edge_x_m or xn < 0.0 or abs(ye) > edge_y_m) and i + 1 < n_steps:
+                return i + 1, ix.STOP_EDGE, n_rec
     return n_steps, ix.STOP_DONE, n_rec
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_aircraft(x, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks):
+def run_aircraft(x, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, edge_every,
+                 edge_x_m, edge_y_m):
     """Advance one aircraft by up to ``n_steps`` RK4 steps of ``dt`` from step number ``step0``.
 
     Before each step the derivative is evaluated at the current state; if a contact flag differs
@@ -522,7 +530,12 @@ def run_aircraft(x, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
     that the caller can handle the event. Rows are recorded into ``rec`` at steps that are
     multiples of ``rec_every`` (0: no recording); ``peaks`` (n_struts x 2) keeps the largest strut
     and tire forces seen at any step. A step that produces a non-finite state is undone and
-    reported. Returns (steps taken, stop reason, rows recorded in total).
+    reported. Every ``edge_every`` steps (0: never) the loop looks at the centre: off the runway
+    (north position above ``edge_x_m`` or below 0, or east position beyond +-``edge_y_m``) it
+    stops there (``STOP_EDGE``) for the caller's runway excursion check; the caller had stopped
+    the loop at each of those steps before (issue 17: a call per 0.1 s on the ground cost about
+    6 % of the single aircraft's speed), and the loop's state does not depend on where a call
+    ends. Returns (steps taken, stop reason, rows recorded in total).
     """
     nx = x.shape[0]
     ns = S.shape[0]
@@ -534,7 +547,7 @@ def run_aircraft(x, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
     Ul = np.ascontiguousarray(U).reshape((U.shape[0], 1))
     rec3 = rec.reshape((1, rec.shape[0], rec.shape[1]))
     return _run_lane(X, step0, n_steps, dt, Bl, Sl, Pl, Ul, flags_prev, rec_every, rec3, n_rec0, peaks,
-                     np.empty((nx, 1)), np.empty((nx, 1)), np.empty((nx, 1)), np.empty((nx, 1)),
+                     edge_every, edge_x_m, edge_y_m, np.empty((nx, 1)), np.empty((nx, 1)), np.empty((nx, 1)), np.empty((nx, 1)),
                      np.empty((nx, 1)), np.empty((nx, 1)), np.zeros((ns, ix.N_STRUT_DIAG, 1)),
                      np.zeros((ns, ix.N_STRUT_DIAG, 1)), np.zeros((ix.N_GLOBAL_DIAG, 1)),
                      np.zeros((ix.N_GLOBAL_DIAG, 1)), np.zeros((nf, 1), dtype=np.int64),
@@ -1014,9 +1027,9 @@ def _run_single(x, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n
     nrec = n_rec0
     while True:
         d, reason, nrec = _run_lane(X, step0 + done, n_steps - done, dt, Bl, Sl, Pl, Ul, flags_prev, rec_every,
-                                    rec3, nrec, peaks, scratch[0], scratch[1], scratch[2], scratch[3],
-                                    scratch[4], scratch[5], scratch[6], scratch[7], scratch[8], scratch[9],
-                                    flags, flags_tmp, pmax)
+                                    rec3, nrec, peaks, 0, 0.0, 0.0, scratch[0], scratch[1], scratch[2],
+                                    scratch[3], scratch[4], scratch[5], scratch[6], scratch[7], scratch[8],
+                                    scratch[9], flags, flags_tmp, pmax)
         done += d
         e = n_ev[a]
         if (reason != ix.STOP_WOW and reason != ix.STOP_STRUCT) or e >= ev_step.shape[0]:

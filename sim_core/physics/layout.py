@@ -259,3 +259,4 @@ STOP_WOW = 1         # a strut's weight-on-wheels changed
 STOP_STRUCT = 2      # a structure point started or stopped touching
 STOP_THRESHOLD = 3   # a pilot-caused threshold force was exceeded
 STOP_NONFINITE = 4   # the state became non-finite (reported, never recorded)
+STOP_EDGE = 5        # at an excursion check (``run_aircraft``'s edge_every) the centre is off the runway
