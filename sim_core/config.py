@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import datetime
 import functools
 import math
 import threading
 import tomllib
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
-from typing import Any, get_args, get_origin, get_type_hints
+from typing import Any, Callable, get_args, get_origin, get_type_hints
 
 
 class ConfigError(ValueError):
@@ -145,10 +146,63 @@ def _fields_plan(cls: type) -> tuple[frozenset[str], tuple[tuple[str, Any, Spec,
     return frozenset(name for name, *_ in plan), plan
 
 
+class _Unkeyable(Exception):
+    pass
+
+
+def _value_key(v: Any) -> Any:
+    """A hashable key that equals another value's only for the same value of the same type
+    (-0.0 is not 0.0, nor 1 1.0, nor True 1; a NaN equals nothing, so it is never found)."""
+    t = type(v)
+    if t is float:   # itself (every other kind of value is a tuple), but for zeros
+        return v if v else v.hex()
+    if t is dict:
+        return (dict, tuple([(k, _value_key(x)) for k, x in v.items()]))
+    if t is str or t is int or t is bool or v is None:
+        return (t, v)
+    if t is list or t is tuple:
+        return (t, tuple([_value_key(x) for x in v]))
+    raise _Unkeyable
+
+
+# Validated tables by content: a sweep or a Monte Carlo study builds one scenario per variant
+# whose tables, but for the varied ones, are the same every time. The objects are frozen and
+# their checks depend on the table alone (the file and prefix name an error, and an error is
+# never kept), so the same table gives an equal object; it is handed out again.
+_VALID_CACHE: dict[tuple, Any] = {}
+_VALID_CACHE_MAX = 4096
+_VALID_LOCK = threading.Lock()
+
+
 def from_dict(cls: type, data: dict, file: Any = None, prefix: str = "") -> Any:
-    """Build the frozen dataclass ``cls`` from a TOML table, validating every field."""
+    """Build the frozen dataclass ``cls`` from a TOML table, validating every field (once per
+    distinct table: ``_VALID_CACHE``)."""
     if not isinstance(data, dict):
         raise ConfigError(file, prefix, data, "must be a table")
+    return cached_build(cls, data, lambda: _from_dict(cls, data, file, prefix))
+
+
+def cached_build(kind: Any, data: Any, build: Callable[[], Any]) -> Any:
+    """``build()``, or the object it gave before for an equal ``data`` of the same ``kind`` (the
+    rule of ``from_dict``: ``build`` must depend on ``data`` alone and give a frozen object;
+    an error is raised each time, never kept)."""
+    try:
+        key = (kind, _value_key(data))
+    except _Unkeyable:   # a value no TOML file holds (a caller's own object): checked afresh
+        return build()
+    with _VALID_LOCK:
+        hit = _VALID_CACHE.get(key)
+    if hit is not None:
+        return hit
+    obj = build()
+    with _VALID_LOCK:
+        while len(_VALID_CACHE) >= _VALID_CACHE_MAX:
+            _VALID_CACHE.pop(next(iter(_VALID_CACHE)))
+        _VALID_CACHE[key] = obj
+    return obj
+
+
+def _from_dict(cls: type, data: dict, file: Any, prefix: str) -> Any:
     known, plan = _fields_plan(cls)
     extra = sorted(set(data) - known)
     if extra:
@@ -224,7 +278,26 @@ def read_toml(path: str | Path) -> dict:
             while len(_TOML_CACHE) >= _TOML_CACHE_MAX:
                 _TOML_CACHE.pop(next(iter(_TOML_CACHE)))
             _TOML_CACHE[data] = parsed
-    return copy.deepcopy(parsed)   # the cached table itself is never handed out nor changed
+    return copy_tree(parsed)   # the cached table itself is never handed out nor changed
+
+
+# values a TOML table holds that nothing can change in place (tomllib's dates and times are
+# datetime objects, immutable too)
+_IMMUTABLE = (str, int, float, bool, type(None), datetime.date, datetime.time, datetime.datetime)
+
+
+def copy_tree(tree: Any) -> Any:
+    """A deep copy of a table of tables, arrays and plain values, as ``copy.deepcopy`` gives, in a
+    fraction of its time (a sweep copies its scenario and aircraft tables for every variant):
+    dicts and lists are copied level by level, immutable values shared, and anything else
+    deep-copied."""
+    if isinstance(tree, dict):
+        return {k: v if type(v) in _IMMUTABLE else copy_tree(v) for k, v in tree.items()}
+    if isinstance(tree, list):
+        return [v if type(v) in _IMMUTABLE else copy_tree(v) for v in tree]
+    if type(tree) in _IMMUTABLE:
+        return tree
+    return copy.deepcopy(tree)
 
 
 def parse_value(text: str) -> Any:

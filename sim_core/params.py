@@ -8,16 +8,18 @@ All values are SI; angles given in degrees carry ``_deg`` and are converted when
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from .assets import aircraft_names, aircraft_path, asset_dir
-from .config import ConfigError, from_dict, param, read_toml, to_dict
+from .config import ConfigError, cached_build, from_dict, param, read_toml, to_dict
 from .physics.layout import MAX_PIN_POINTS, P_ATM_PA
 
 OLEO_MODELS = ("linear", "oleo_pneumatic")
@@ -253,14 +255,24 @@ class StrutParams:
                               f"must be less than the hydraulic area {ah:g} m^2")
 
     def strut_axes_b(self):
-        """(x_S, y_S, z_S) unit vectors of the strut frame in body axes [2.10-2.11, 2.22]."""
-        phi, theta, psi = (math.radians(a) for a in self.sdl_angles_deg)
-        from .physics.rotations import dcm_from_euler
-        lbs = dcm_from_euler(phi, theta, psi)
+        """(x_S, y_S, z_S) unit vectors of the strut frame in body axes [2.10-2.11, 2.22], as new
+        arrays."""
+        lbs = _strut_frame(tuple(self.sdl_angles_deg)).copy()
         return lbs[:, 0], lbs[:, 1], lbs[:, 2]
 
     def sdl_down_b(self):
         return self.strut_axes_b()[2]
+
+
+@functools.lru_cache(maxsize=256)
+def _strut_frame(sdl_angles_deg: tuple[float, float, float]) -> np.ndarray:
+    """The strut frame's rotation L_BS from its angles, once per angles (a sweep and each
+    Simulation ask for it many times); read-only, callers copy it."""
+    from .physics.rotations import dcm_from_euler
+    phi, theta, psi = (math.radians(a) for a in sdl_angles_deg)
+    lbs = dcm_from_euler(phi, theta, psi)
+    lbs.setflags(write=False)
+    return lbs
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -340,6 +352,10 @@ def aircraft_from_dict(data: dict, file: Any = None) -> AircraftParams:
 def _structure_from_dict(tab: Any, file: Any) -> StructureParams:
     if not isinstance(tab, dict):
         raise ConfigError(file, "structure", tab, "must be a table")
+    return cached_build(_structure_from_dict, tab, lambda: _structure_checked(tab, file))
+
+
+def _structure_checked(tab: dict, file: Any) -> StructureParams:
     pts = tab.get("points", {})
     if not isinstance(pts, dict):
         raise ConfigError(file, "structure.points", pts, "must be a table of name = [x, y, z]")

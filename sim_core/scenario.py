@@ -9,14 +9,13 @@ packaged scenario (``sim_core.assets``).
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from .assets import scenario_path
-from .config import ConfigError, from_dict, param, parse_value, read_toml, set_dotted
+from .config import ConfigError, copy_tree, from_dict, param, parse_value, read_toml, set_dotted
 from .failures import FailureSpec, Thresholds, parse_failures
 from .params import AircraftParams, aircraft_from_dict, load_aircraft_dict
 from .runway import DRY, RunwayCondition, parse_runway
@@ -242,7 +241,7 @@ def scenario_from_dict(raw: dict, file: Any = None, sets: list[tuple[str, Any]] 
     """A scenario from its table. ``aircraft_dict``: the aircraft's own table, in memory (the
     designer's form, or a running scenario's resolved aircraft), instead of the file that
     ``raw["aircraft"]`` names; ``aircraft.*`` overrides still apply to it."""
-    raw = copy.deepcopy(raw)
+    raw = copy_tree(raw)
     file_sets = raw.pop("set", {})
     if not isinstance(file_sets, dict):
         raise ConfigError(file, "set", file_sets, "must be a table of \"dotted.key\" = value")
@@ -257,7 +256,7 @@ def scenario_from_dict(raw: dict, file: Any = None, sets: list[tuple[str, Any]] 
         raise ConfigError(file, "aircraft", ref, "must be an aircraft name or a file path")
     base_dir = Path(str(file)).parent if file else None
     if aircraft_dict is not None:
-        ac_raw, ac_path = copy.deepcopy(aircraft_dict), ref
+        ac_raw, ac_path = copy_tree(aircraft_dict), ref
     else:
         ac_raw, ac_path = load_aircraft_dict(ref, base_dir)
     for key, value in aircraft_sets:

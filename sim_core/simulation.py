@@ -514,14 +514,15 @@ class Simulation:
         """Events of the contact flags changing from ``self.flags`` to ``flags`` at the current
         step and state; then ``self.flags = flags``."""
         ns = len(self.strut_names)
+        new, old = flags.tolist(), self.flags.tolist()   # (Python ints: cheaper to compare)
         for i in range(ns):
-            if flags[i] != self.flags[i]:
+            if new[i] != old[i]:
                 name = self.strut_names[i]
-                if flags[i] and self._ground_start[i]:
+                if new[i] and self._ground_start[i]:
                     self._ground_start[i] = False   # settling onto the gear at the start
                     continue
                 self._ground_start[i] = False
-                if flags[i]:
+                if new[i]:
                     if self.runway.flooded:
                         self._spin_up(i)
                     sink = float(self._velocity_earth()[2])
@@ -534,7 +535,7 @@ class Simulation:
                 else:
                     self._emit({"t_s": self.t, "type": "liftoff", "strut": name})
         for j in range(len(self.point_names)):
-            if flags[ns + j] and not self.flags[ns + j]:
+            if new[ns + j] and not old[ns + j]:
                 self._emit({"t_s": self.t, "type": "structure_contact", "point": self.point_names[j],
                             "sink_rate_mps": float(self._velocity_earth()[2])})
         self.flags = flags

@@ -503,7 +503,10 @@ class _VariantRecorder:
             self._metric_parts.append(np.array(metric_cols))
             self._last_raw = (rows[-1:].copy(), np.array(failed_mask, copy=True))
             return
-        tab = telemetry.table(rows, self.sim.strut_names, failed_mask, self.elev)
+        self.add_table(telemetry.table(rows, self.sim.strut_names, failed_mask, self.elev))
+
+    def add_table(self, tab: np.ndarray) -> None:
+        """``add_rows`` of rows already turned into telemetry rows (``telemetry.table``)."""
         if not np.all(np.isfinite(tab)):
             good = np.all(np.isfinite(tab), axis=1)
             tab = tab[: int(np.argmin(good))] if not good.all() else tab
@@ -578,18 +581,30 @@ def _launch_metric_columns(rec: np.ndarray, which: np.ndarray, first: np.ndarray
     else:
         n_rows = int(last.max()) if last.size else 0
         rows = rec[which, :n_rows]
-    r = np.arange(n_rows)
-    valid = (r[None, :] >= first[:, None]) & (r[None, :] < last[:, None])
-    bound = telemetry.FINITE_TABLE_BOUND
+    # every |value| of a variant's rows < bound (a NaN fails, as it fails |NaN| < bound)
+    small = _rows_below(rec, which, first, last, telemetry.FINITE_TABLE_BOUND)
     with np.errstate(all="ignore"):   # rows outside first..last may hold anything
-        # every |value| < bound (a NaN fails both tests, as it fails |NaN| < bound): first for
-        # all the rows at once, the usual case, else row by row
-        if rows.max() < bound and rows.min() > -bound:
-            small = np.ones(len(which), dtype=bool)
-        else:
-            small = np.all((rows.max(axis=2) < bound) & (rows.min(axis=2) > -bound) | ~valid, axis=1)
         cols = telemetry.table_columns(rows.reshape(-1, rows.shape[2]), strut_names, 0.0, names)
     return cols.reshape(len(which), n_rows, len(names)), small
+
+
+@njit(cache=True, nogil=True)
+def _rows_below(rec, which, first, last, bound):
+    """For each variant ``k = which[q]``: whether every value of its rows
+    ``rec[k, first[q]:last[q]]`` lies strictly between -``bound`` and ``bound`` (a NaN does
+    not). One pass over those rows only (numpy's max and min of the whole buffer took two)."""
+    out = np.ones(which.size, dtype=np.bool_)
+    for q in range(which.size):
+        k = which[q]
+        for r in range(first[q], last[q]):
+            for c in range(rec.shape[2]):
+                v = rec[k, r, c]
+                if not (v < bound and v > -bound):
+                    out[q] = False
+                    break
+            if not out[q]:
+                break
+    return out
 
 
 def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], None] | None,
@@ -700,10 +715,7 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     all_steps = max(1, sum(s.step for s, off in zip(sims, near) if not off))
     wall_s = t0 - wall0
     kept = [(v, s, r) for v, s, r, off in zip(variants, sims, recorders, near) if not off]
-    for v, s, r in kept:
-        row = closing_rows(s, every)   # the one driver's closing row (runner.RunDriver.close)
-        if row is not None:
-            r.add_rows(row, s.failures.failed_mask())
+    _add_closing_rows([(s, r) for _v, s, r in kept], every)
     if files:
         _append_telemetry([r for _v, _s, r in kept], formatter)
     for v, s, r in kept:
@@ -724,6 +736,27 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
             v.sim = None
         timing["kernel_wall_s"] += _run_simulations(moved, strut, None, files)["kernel_wall_s"]
     return {**timing, "relaunches": relaunches, "near_edge_variants": [v.name for v in moved]}
+
+
+def _add_closing_rows(runs: list[tuple[Simulation, _VariantRecorder]], every: int) -> None:
+    """Each run's closing row (``closing_rows``, as ``runner.RunDriver.close`` adds it) added to
+    its recorder, the rows of runs with the same runway elevation and failure mask tabled in one
+    ``telemetry.table`` call (elementwise: the same values as one call per row)."""
+    groups: dict[tuple, list[tuple[_VariantRecorder, np.ndarray]]] = {}
+    masks = {}
+    for s, r in runs:
+        row = closing_rows(s, every)
+        if row is None:
+            continue
+        mask = s.failures.failed_mask()
+        key = (r.elev, tuple(s.strut_names), mask.tobytes())
+        masks[key] = mask
+        groups.setdefault(key, []).append((r, row))
+    for key, items in groups.items():
+        elev, names, _ = key
+        tab = telemetry.table(np.concatenate([row for _r, row in items]), names, masks[key], elev)
+        for j, (r, _row) in enumerate(items):
+            r.add_table(tab[j:j + 1])
 
 
 def _append_telemetry(recorders: list[_VariantRecorder], formatter: CsvFormatter) -> None:

@@ -137,3 +137,45 @@ def test_read_toml_from_many_threads_at_once(tmp_path):
     with ThreadPoolExecutor(8) as pool:
         got = list(pool.map(lambda p: read_toml(p)["i"], paths * 4))
     assert got == list(range(150)) * 4
+
+
+def test_validated_tables_are_reused_only_for_the_same_values_of_the_same_types():
+    """``config.from_dict`` keeps what each distinct table gave (a sweep builds the same tables
+    for every variant). An equal-looking table of other types or signs is checked afresh: a
+    whole-number field refuses 2.0 after 2 was accepted, a number field refuses true after 1,
+    -0.0 stays -0.0 after 0.0; an error is raised every time, naming the file it came from."""
+    import math
+
+    from sim_core.config import from_dict
+    from sim_core.params import MassParams
+    from sim_core.scenario import Environment
+    seeded = from_dict(Environment, {"turbulence_seed": 2}, "a.toml", "environment")
+    assert seeded.turbulence_seed == 2
+    assert from_dict(Environment, {"turbulence_seed": 2}, "b.toml", "environment") == seeded
+    with pytest.raises(ConfigError, match="whole number"):
+        from_dict(Environment, {"turbulence_seed": 2.0}, "a.toml", "environment")
+    mass = {"mass_kg": 5000.0, "Ixx_kg_m2": 1.0e4, "Iyy_kg_m2": 2.0e4, "Izz_kg_m2": 3.0e4}
+    assert from_dict(MassParams, {**mass, "Ixz_kg_m2": 1}, "a.toml", "mass").Ixz_kg_m2 == 1.0
+    with pytest.raises(ConfigError, match="must be a number"):
+        from_dict(MassParams, {**mass, "Ixz_kg_m2": True}, "a.toml", "mass")
+    assert math.copysign(1.0, from_dict(MassParams, {**mass, "Ixz_kg_m2": 0.0}).Ixz_kg_m2) == 1.0
+    assert math.copysign(1.0, from_dict(MassParams, {**mass, "Ixz_kg_m2": -0.0}).Ixz_kg_m2) == -1.0
+    for file in ("a.toml", "b.toml", "a.toml"):   # a refused table is refused again, each time
+        with pytest.raises(ConfigError, match=f"{file}: mass.Ixz_kg_m2"):
+            from_dict(MassParams, {**mass, "Ixz_kg_m2": 2.0e4}, file, "mass")
+    # a value no TOML file holds (here a numpy number) is checked, and not kept
+    import numpy as np
+    assert from_dict(MassParams, {**mass, "Ixz_kg_m2": np.float64(3.0)}).Ixz_kg_m2 == 3.0
+
+
+def test_copy_tree_is_a_deep_copy():
+    """``config.copy_tree`` (the tables' copy for each variant) shares nothing that can change."""
+    from sim_core.config import copy_tree
+    tree = {"a": {"b": [1, 2.5, {"c": "x"}], "t": (1, [2])}, "d": [[0.0]]}
+    out = copy_tree(tree)
+    assert out == tree
+    out["a"]["b"][2]["c"] = "y"
+    out["a"]["b"].append(3)
+    out["a"]["t"][1].append(9)
+    out["d"][0][0] = 1.0
+    assert tree == {"a": {"b": [1, 2.5, {"c": "x"}], "t": (1, [2])}, "d": [[0.0]]}
