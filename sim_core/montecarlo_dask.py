@@ -78,11 +78,15 @@ class DaskEngine(_Engine):
             except (OSError, TimeoutError) as exc:
                 raise ConfigError("--scheduler", "scheduler", scheduler, f"cannot connect: {exc}") from None
         else:
-            # one single-threaded worker process per core, on loopback only, no dashboard
+            # one single-threaded worker process per core, on loopback only, no dashboard. The
+            # workers' own logs are silenced up to CRITICAL: a task's error reaches this process
+            # through its future (and is reported there), and after Ctrl-C a worker whose
+            # scheduler has gone logs an ERROR with a traceback ("Failed to communicate with
+            # scheduler during heartbeat") that says nothing to the user
             with sigint_ignored(), dask.config.set(LOCAL_CONFIG):
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
-                                            silence_logs=logging.ERROR)
+                                            silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
         # a LocalCluster's workers leave Ctrl-C to this process; a cluster's are their owners'
         self.client.register_plugin(WarmUp(ignore_sigint=self.cluster is not None))
