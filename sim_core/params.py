@@ -257,7 +257,7 @@ class StrutParams:
     def strut_axes_b(self):
         """(x_S, y_S, z_S) unit vectors of the strut frame in body axes [2.10-2.11, 2.22], as new
         arrays."""
-        lbs = _strut_frame(tuple(self.sdl_angles_deg)).copy()
+        lbs = _strut_frame(tuple(float(a).hex() for a in self.sdl_angles_deg)).copy()
         return lbs[:, 0], lbs[:, 1], lbs[:, 2]
 
     def sdl_down_b(self):
@@ -265,11 +265,12 @@ class StrutParams:
 
 
 @functools.lru_cache(maxsize=256)
-def _strut_frame(sdl_angles_deg: tuple[float, float, float]) -> np.ndarray:
-    """The strut frame's rotation L_BS from its angles, once per angles (a sweep and each
+def _strut_frame(sdl_angles_hex: tuple[str, str, str]) -> np.ndarray:
+    """The strut frame's rotation L_BS from its angles (given by their exact bits,
+    ``float.hex``, so that -0.0 is not taken for 0.0), once per angles (a sweep and each
     Simulation ask for it many times); read-only, callers copy it."""
     from .physics.rotations import dcm_from_euler
-    phi, theta, psi = (math.radians(a) for a in sdl_angles_deg)
+    phi, theta, psi = (math.radians(float.fromhex(a)) for a in sdl_angles_hex)
     lbs = dcm_from_euler(phi, theta, psi)
     lbs.setflags(write=False)
     return lbs

@@ -11,7 +11,7 @@ import numpy as np
 
 from .physics import layout as ix
 from .physics.kernel import record_width
-from .physics.rotations import euler_from_quat_array, dcm_array
+from .physics.rotations import dcm_array, euler_angle_array, euler_from_quat_array
 
 BASE_COLUMNS = (
     "t_s x_m y_m h_cg_m alt_m u_mps v_mps w_mps gs_mps tas_mps p_degps q_degps r_degps "
@@ -129,7 +129,6 @@ def table_columns(rows: np.ndarray, strut_names, runway_elevation_m: float, name
     st = rows[:, 1:1 + nx]
     base = 1 + nx + ix.N_GLOBAL_DIAG
     out = np.empty((rows.shape[0], len(names)))
-    eul = None
     for c, name in enumerate(names):
         if name == "t_s":
             out[:, c] = rows[:, 0]
@@ -137,10 +136,9 @@ def table_columns(rows: np.ndarray, strut_names, runway_elevation_m: float, name
             out[:, c] = -st[:, ix.X_D]
         elif name == "alt_m":
             out[:, c] = runway_elevation_m - st[:, ix.X_D]
-        elif name in ("phi_deg", "theta_deg", "psi_deg"):
-            if eul is None:
-                eul = np.degrees(euler_from_quat_array(st[:, ix.Q0:ix.Q3 + 1]))
-            out[:, c] = eul[:, ("phi_deg", "theta_deg", "psi_deg").index(name)]
+        elif name in ("phi_deg", "theta_deg", "psi_deg"):   # only the angle asked for
+            j = ("phi_deg", "theta_deg", "psi_deg").index(name)
+            out[:, c] = np.degrees(euler_angle_array(st[:, ix.Q0:ix.Q3 + 1], j))
         else:   # "<strut>_<column>"; strut names may hold underscores themselves
             match = [(i, name[len(s) + 1:]) for i, s in enumerate(strut_names)
                      if name.startswith(s + "_") and name[len(s) + 1:] in _STRUT_DIAG]

@@ -179,3 +179,22 @@ def test_copy_tree_is_a_deep_copy():
     out["a"]["t"][1].append(9)
     out["d"][0][0] = 1.0
     assert tree == {"a": {"b": [1, 2.5, {"c": "x"}], "t": (1, [2])}, "d": [[0.0]]}
+
+
+@pytest.mark.parametrize("angles", [(0.0, 0.0, 0.0), (-0.0, -0.0, -0.0), (0.0, -0.0, 0.0), (3.0, -7.5, 12.0)])
+def test_strut_axes_are_the_rotation_of_their_angles_bit_for_bit(angles):
+    """``strut_axes_b`` (kept per angles) gives the columns of the rotation of exactly its angles,
+    bit for bit, whatever was asked for before, as new arrays each time."""
+    import math
+
+    import numpy as np
+
+    from sim_core.physics.rotations import dcm_from_euler
+    sp = load_aircraft("bizjet").gear[0]
+    for a in ((0.0, 0.0, 0.0), (-0.0, -0.0, -0.0), angles):   # the cache filled with the others first
+        got = dataclasses.replace(sp, sdl_angles_deg=a).strut_axes_b()
+    ref = dcm_from_euler(*(math.radians(x) for x in angles))
+    bits = lambda v: [float(x).hex() for x in v]  # noqa: E731
+    assert [bits(c) for c in got] == [bits(ref[:, j]) for j in range(3)]
+    got[0][0] = 99.0   # new arrays: the kept rotation is not changed
+    assert dataclasses.replace(sp, sdl_angles_deg=angles).strut_axes_b()[0][0] != 99.0

@@ -73,11 +73,18 @@ def dcm(q) -> np.ndarray:
 
 def euler_from_quat_array(q: np.ndarray) -> np.ndarray:
     """Vectorised 3-2-1 Euler angles of an (N, 4) array of quaternions, as an (N, 3) array [rad]."""
+    return np.stack([euler_angle_array(q, j) for j in range(3)], axis=1)
+
+
+def euler_angle_array(q: np.ndarray, j: int) -> np.ndarray:
+    """One of the Euler angles of ``euler_from_quat_array`` (j: 0 phi, 1 theta, 2 psi) [rad], the
+    same values, for readers that need only one (a sweep's pitch)."""
     q0, q1, q2, q3 = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    phi = np.arctan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
-    theta = np.arcsin(np.clip(2.0 * (q0 * q2 - q3 * q1), -1.0, 1.0))
-    psi = np.arctan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
-    return np.stack([phi, theta, psi], axis=1)
+    if j == 0:
+        return np.arctan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
+    if j == 1:
+        return np.arcsin(np.clip(2.0 * (q0 * q2 - q3 * q1), -1.0, 1.0))
+    return np.arctan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
 
 
 def dcm_array(q: np.ndarray) -> np.ndarray:
