@@ -657,6 +657,9 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     n_ev = ev_full.copy()
     n_chunks = -(-int(total.max()) // chunk)
     relaunches = 0
+    # each variant's failure mask, which only a stop's handling can change (a threshold's
+    # failure; a contact event's replay cannot)
+    masks = [s.failures.failed_mask() for s in sims]
     # variants near a runway edge leave the batch for the simulation path (NEAR_EDGE_M)
     interval_s = every * dt
     near = _near_edge(rec, np.arange(n), n_rec0, n_rec0, X, interval_s)
@@ -696,13 +699,14 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
                 if nrec > n_rec0[k]:   # this call's rows, with the mask from before its stop
                     a = int(n_rec0[k])
                     mc = cols[q, a:nrec] if not files and small[q] else None
-                    recorders[k].add_rows(rec[k, a:nrec], s.failures.failed_mask(), mc)
+                    recorders[k].add_rows(rec[k, a:nrec], masks[k], mc)
                 n_rec0[k] = nrec
                 s.step += done
                 if reason != ix.STOP_DONE:
                     s.handle_stop(reason)   # new flags, events (and a threshold's failure)
                     flags[k] = s.flags
                     S[k] = s.S
+                    masks[k] = s.failures.failed_mask()
             timing["record_s"] += time.perf_counter() - t1
         t0 = time.perf_counter()
         if files:
