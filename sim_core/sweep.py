@@ -657,8 +657,9 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     n_ev = ev_full.copy()
     n_chunks = -(-int(total.max()) // chunk)
     relaunches = 0
-    # each variant's failure mask, which only a stop's handling can change (a threshold's
-    # failure; a contact event's replay cannot)
+    # each variant's failure mask. Batch variants have no failures nor thresholds (the module
+    # docstring's batch path), so it stays all zeros; it is taken again after a stop's handling,
+    # the one place a failure could start, so that a wider batch path stays right
     masks = [s.failures.failed_mask() for s in sims]
     # variants near a runway edge leave the batch for the simulation path (NEAR_EDGE_M)
     interval_s = every * dt
@@ -746,19 +747,16 @@ def _add_closing_rows(runs: list[tuple[Simulation, _VariantRecorder]], every: in
     """Each run's closing row (``closing_rows``, as ``runner.RunDriver.close`` adds it) added to
     its recorder, the rows of runs with the same runway elevation and failure mask tabled in one
     ``telemetry.table`` call (elementwise: the same values as one call per row)."""
-    groups: dict[tuple, list[tuple[_VariantRecorder, np.ndarray]]] = {}
-    masks = {}
+    # (elevation, strut names, mask bytes) -> (the mask, [(recorder, row)])
+    groups: dict[tuple, tuple[np.ndarray, list[tuple[_VariantRecorder, np.ndarray]]]] = {}
     for s, r in runs:
         row = closing_rows(s, every)
         if row is None:
             continue
         mask = s.failures.failed_mask()
-        key = (r.elev, tuple(s.strut_names), mask.tobytes())
-        masks[key] = mask
-        groups.setdefault(key, []).append((r, row))
-    for key, items in groups.items():
-        elev, names, _ = key
-        tab = telemetry.table(np.concatenate([row for _r, row in items]), names, masks[key], elev)
+        groups.setdefault((r.elev, tuple(s.strut_names), mask.tobytes()), (mask, []))[1].append((r, row))
+    for (elev, names, _), (mask, items) in groups.items():
+        tab = telemetry.table(np.concatenate([row for _r, row in items]), names, mask, elev)
         for j, (r, _row) in enumerate(items):
             r.add_table(tab[j:j + 1])
 
