@@ -2,7 +2,10 @@
 station/simulation seam was refactored (tests/data/golden_hashes.json). Refactors of the run
 driver, the recorder or the failure path must keep these bytes. A run may also give one of the
 ``alternates`` listed for it: the same code's bytes on another processor (the file's
-``_alternates_note`` says which and why)."""
+``_alternates_note`` says which and why). A ``processor_dependent`` run that matches nothing
+on a processor unlike the one the pins were made on (``pinned_on``: AVX-512 or not, which
+decides OpenBLAS's kernels) is skipped here, saying so; tests/test_golden_tolerance.py checks
+it there."""
 from __future__ import annotations
 
 import hashlib
@@ -17,6 +20,21 @@ from conftest import ROOT, SCENARIOS
 _PINS = json.loads((ROOT / "tests" / "data" / "golden_hashes.json").read_text())
 GOLDEN = _PINS["runs"]
 ALTERNATES = _PINS.get("alternates", {})
+PROCESSOR_DEPENDENT = set(_PINS.get("processor_dependent", []))
+PINNED_ON = _PINS.get("pinned_on", {})
+
+
+def has_avx512f() -> bool:
+    """Whether this processor has AVX-512 (numpy's own detection of the CPU's features)."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as features
+    except ImportError:   # numpy < 2
+        from numpy.core._multiarray_umath import __cpu_features__ as features
+    return bool(features.get("AVX512F", False))
+
+
+def same_processor_kind() -> bool:
+    return "avx512f" not in PINNED_ON or PINNED_ON["avx512f"] == has_avx512f()
 
 
 @pytest.mark.parametrize("name", sorted(GOLDEN))
@@ -28,4 +46,17 @@ def test_runner_output_bytes_unchanged(name, tmp_path):
     got = {fname: hashlib.sha256((out / fname).read_bytes()).hexdigest() for fname in GOLDEN[name]}
     # the pins, or one machine's whole alternate set (never one machine's file with another's)
     known = [GOLDEN[name], *ALTERNATES.get(name, [])]
+    if got not in known and name in PROCESSOR_DEPENDENT and not same_processor_kind():
+        pytest.skip(f"{name}: its bytes depend on the processor (OpenBLAS's kernels) and were pinned on "
+                    f"{PINNED_ON.get('processor')}, not this kind; test_golden_tolerance checks it here")
     assert got in known, f"{name}: " + ", ".join(f for f in got if got[f] != GOLDEN[name][f]) + " changed"
+
+
+def test_only_the_runs_named_processor_dependent_may_be_skipped():
+    """The skip above is for the runs whose bytes depend on OpenBLAS's kernels only; the pins
+    say which machine they were made on, and every skipped run is one the tolerance test runs."""
+    import test_golden_tolerance
+    assert PROCESSOR_DEPENDENT <= set(GOLDEN)
+    assert PROCESSOR_DEPENDENT <= set(test_golden_tolerance.NAMES)
+    assert isinstance(PINNED_ON.get("avx512f"), bool) and PINNED_ON.get("processor")
+    assert isinstance(has_avx512f(), bool)
