@@ -3,12 +3,13 @@ and the isothermal layer above it; clamped to -1 km .. 32 km).
 
 The density is a power of the temperature ratio in the troposphere and an exponential above it.
 The derivative evaluates it at every stage of every step, where ``exp`` and ``log`` together
-cost about 18 ns per aircraft in the batch kernel's loop (issue 17, ``docs/speed.md``). ``isa_density`` instead
-evaluates a table of Taylor polynomials: one per ``ISA_STEP_M`` of altitude, of degree
-``ISA_DEGREE``, made at import from the exact formulas (``isa_density_exact``). Over a 25 m
-interval the series' next term is below 1e-20 of the density, so the polynomial agrees with the
-formulas to rounding (``tests/test_atmosphere.py``: within 1e-15 relative, about 4 ulp), and it
-is arithmetic only: a few loads and ten operations.
+cost about 18 ns per aircraft in the batch kernel's loop (issue 17, ``docs/speed.md``).
+``isa_density`` instead evaluates a table of Taylor polynomials: one per ``ISA_STEP_M`` of
+altitude, of degree ``ISA_DEGREE``, made at import from the exact formulas
+(``isa_density_exact``). Over a 25 m interval the series' next term is below 1e-17 of the
+density (2e-21 in the troposphere, 5e-18 in the isothermal layer), so the polynomial agrees with
+the formulas to rounding (``tests/test_atmosphere.py``: within 1e-15 relative, about 4 ulp), and
+it is arithmetic only: a few loads and ten operations.
 """
 from __future__ import annotations
 
