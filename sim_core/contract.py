@@ -30,7 +30,7 @@ STRUT_COLUMNS = (
 UNIT_SUFFIXES = ("_s", "_m", "_mps", "_mps2", "_degps", "_deg", "_rad", "_N", "_Nm", "_kg_per_m3")
 DIMENSIONLESS = {"throttle", "brake_left", "brake_right", "steering", "elevator", "aileron", "rudder",
                  "structure_contacts", "engine_frac", "gear_pos", "flap_pos", "flaps_cmd", "gear_cmd"}
-STRUT_DIMENSIONLESS = {"wow", "failed"}
+STRUT_DIMENSIONLESS = {"wow", "failed", "mu_x", "mu_y"}   # mu: friction coefficients
 # event type -> keys it must carry besides t_s and type (other types may be added: readers skip them)
 EVENT_KEYS = {
     "failure": ("strut", "kind", "severity", "trigger"),

@@ -11,6 +11,15 @@ from dataclasses import dataclass
 from typing import Any
 
 
+def wheel_locked(mu_x: float, mu_y: float) -> bool:
+    """Whether a wheel on the runway is locked by its brake and skids instead of rolling: its
+    friction limit along x_T, ``min(mu_rolling + mu_brake, mu_kinetic)`` (docs/model.md), has
+    reached the kinetic coefficient in effect, which is also its limit along y_T. ``mu_x`` and
+    ``mu_y`` are the kernel's limits (the telemetry's ``<strut>_mu_x``, ``_mu_y``): both 0
+    without contact, so an airborne wheel is never locked."""
+    return mu_y > 0.0 and mu_x >= mu_y
+
+
 @dataclass(frozen=True)
 class StrutView:
     name: str
@@ -38,6 +47,7 @@ class StrutView:
     limit_N: float                            # the strut's sever threshold if set, else a design load
     grip_ratio: float = 1.0                   # runway friction left now: mu_y / dry mu_kinetic (docs/runway.md)
     hydroplaning: bool = False                # on standing water / slush above its hydroplaning speed
+    wheel_locked: bool = False                # braked to the kinetic limit: skids, does not turn (``wheel_locked``)
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """Telemetry columns (docs/formats.md, "telemetry.csv") computed from the kernel's record rows.
 
 Every column name carries its SI unit. The required columns come first, in the documented order,
-then the extras (thrust, angle of attack, actuator positions, accelerations...).
+then the extras (thrust, angle of attack, actuator positions, accelerations...), then each
+strut's extras (its friction limit coefficients).
 """
 from __future__ import annotations
 
@@ -26,13 +27,16 @@ EXTRA_COLUMNS = (
     "vs_mps thrust_N alpha_deg beta_deg engine_frac gear_pos flap_pos flaps_cmd gear_cmd "
     "ax_mps2 ay_mps2 az_mps2 rho_kg_per_m3"
 ).split()
+# each strut's extras, after EXTRA_COLUMNS ("<strut>_mu_x", ...): the friction limit coefficients
+# along x_T and y_T in effect (0 without contact; docs/formats.md)
+STRUT_EXTRA_COLUMNS = ("mu_x", "mu_y")
 
 _STRUT_DIAG = {
     "hub_dist_m": ix.D_L, "hub_rate_mps": ix.D_LD, "hub_accel_mps2": ix.D_LDD,
     "ground_dist_m": ix.D_ZG, "oleo_force_N": ix.D_F_OLEO, "tire_force_N": ix.D_F_TIRE,
     "normal_force_N": ix.D_F_NORMAL, "roll_force_N": ix.D_F_ROLL, "side_force_N": ix.D_F_SIDE,
     "turn_angle_rad": ix.D_PSI_T, "wow": ix.D_WOW, "hub_height_m": ix.D_HUB_H,
-    "wheel_bottom_height_m": ix.D_BOTTOM_H,
+    "wheel_bottom_height_m": ix.D_BOTTOM_H, "mu_x": ix.D_MU_X, "mu_y": ix.D_MU_Y,
 }
 
 
@@ -40,7 +44,10 @@ def columns(strut_names) -> list[str]:
     cols = list(BASE_COLUMNS)
     for s in strut_names:
         cols += [f"{s}_{c}" for c in STRUT_COLUMNS]
-    return cols + list(EXTRA_COLUMNS)
+    cols += EXTRA_COLUMNS
+    for s in strut_names:
+        cols += [f"{s}_{c}" for c in STRUT_EXTRA_COLUMNS]
+    return cols
 
 
 def table(rows: np.ndarray, strut_names, failed_mask, runway_elevation_m: float) -> np.ndarray:
@@ -107,6 +114,9 @@ def table(rows: np.ndarray, strut_names, failed_mask, runway_elevation_m: float)
     put(dg[:, ix.G_AY])
     put(dg[:, ix.G_AZ])
     put(dg[:, ix.G_RHO])
+    for i in range(ns):
+        for name in STRUT_EXTRA_COLUMNS:
+            put(ds[:, i, _STRUT_DIAG[name]])
     assert c == out.shape[1]
     return out
 

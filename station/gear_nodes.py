@@ -158,15 +158,18 @@ class StrutNodes:
             set_attr(self.piston, "color", FAILED_PISTON_COLOUR if pose.tinted else PISTON_COLOUR)
             set_attr(self.fork, "color", FAILED_STRUT_COLOUR if pose.tinted else STRUT_COLOUR)
         wow = bool(getattr(view, "wow", False))
-        self._roll(pose, wow, dt, vel, set_attr)
+        self._roll(pose, wow, bool(getattr(view, "wheel_locked", False)), dt, vel, set_attr)
         self._force_arrow(view, pose, wow and show_forces and p is not None, p, R, set_attr)
         return pose
 
-    def _roll(self, pose: StrutPose, wow: bool, dt: float, vel, set_attr: SetAttr) -> None:
-        """Rolling: spin = distance / radius, about +y (the top of the wheel goes forward)."""
+    def _roll(self, pose: StrutPose, wow: bool, locked: bool, dt: float, vel, set_attr: SetAttr) -> None:
+        """Rolling: spin = distance / radius, about +y (the top of the wheel goes forward). A wheel
+        its brake has locked (``StrutView.wheel_locked``) skids: it stops turning at once."""
         psi = pose.turn_rad
         v_roll = float(vel[0]) * math.cos(psi) + float(vel[1]) * math.sin(psi)
-        if wow and pose.r_eff_m > 0.01:
+        if wow and locked:
+            self.spin_rate = 0.0
+        elif wow and pose.r_eff_m > 0.01:
             self.spin_rate = -v_roll / pose.r_eff_m
         else:
             self.spin_rate *= math.exp(-dt / 4.0)           # spins down in the air

@@ -11,13 +11,14 @@ tell a last-digit flip (up to 1e-9 of a value) from a real difference of that si
 
 The issue allows the results to move beyond floating-point reordering only while "the largest
 difference stays under 1e-9 relative". Relative here means relative to the scale of the
-quantity, per column: for each telemetry column c,
+quantity, per column: for each telemetry column c the reference has (columns added since, the
+struts' friction limits, come after them and are not compared),
 
     max over rows |new[r, c] - ref[r, c]|  <=  RTOL * max over rows |ref[r, c]|,   RTOL = 1e-9,
 
 and for a column that is identically zero in the reference, |new| <= ABS_FLOOR (1e-12: a
-column such as the aileron's may hold rounding residues like 3.8e-17). The row count and the
-header must be the same. The events must be the same events in the same order with the same
+column such as the aileron's may hold rounding residues like 3.8e-17). The row count must be
+the same, and the header the reference's followed by the columns added since. The events must be the same events in the same order with the same
 keys, the same types and non-float values (strut names, ...), and the same step numbers; their
 float values obey the same rule, with the scale of a key the largest |value| that key has among
 the run's events (so t_s within 1e-9 of the run's last event time: well within one 1 ms step).
@@ -44,6 +45,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, SCENARIOS
+from sim_core import telemetry
 
 REF = ROOT / "tests" / "data" / "golden_reference"
 sys.path.insert(0, str(REF))
@@ -112,6 +114,13 @@ def compare_events(new: list[dict], ref: list[dict]) -> list[str]:
     return problems
 
 
+def added_columns(ref_cols: list[str]) -> list[str]:
+    """The telemetry columns added after the references were made, in their order: each
+    strut's friction limits (``telemetry.STRUT_EXTRA_COLUMNS``), after the extras."""
+    struts = [c[:-len("_hub_dist_m")] for c in ref_cols if c.endswith("_hub_dist_m")]
+    return [f"{s}_{c}" for s in struts for c in telemetry.STRUT_EXTRA_COLUMNS]
+
+
 def run_golden(name: str, out: Path) -> None:
     p = subprocess.run([sys.executable, "-m", "sim_core", "run", str(SCENARIOS / f"{name}.toml"), "--out", str(out),
                         "--quiet"], capture_output=True, text=True, cwd=ROOT)
@@ -131,9 +140,13 @@ def test_runner_output_within_tolerance(name, tmp_path):
     assert np.array_equal(printed, csv_tab), "telemetry.csv is not the in-memory run's table"
     assert (out / "events.jsonl").read_text() == events_text
 
-    assert header == header_ref
-    assert tab.shape == tab_ref.shape, f"{tab.shape[0]} rows, reference {tab_ref.shape[0]}"
-    cols = header.split(",")
+    # the reference's columns first, in its order; after them only the columns added since
+    cols, ref_cols = header.split(","), header_ref.split(",")
+    assert cols[:len(ref_cols)] == ref_cols
+    assert cols[len(ref_cols):] == added_columns(ref_cols)
+    assert tab.shape == (tab_ref.shape[0], len(cols)), f"{tab.shape[0]} rows, reference {tab_ref.shape[0]}"
+    cols = ref_cols
+    tab = tab[:, :len(ref_cols)]
     excess = column_excess(tab, tab_ref, cols)
     bad = [f"{cols[c]}: {excess[c]:.3g} x the allowed difference" for c in np.flatnonzero(excess > 1.0)]
     assert not bad, f"{name}/telemetry.csv: " + "; ".join(bad)
