@@ -26,7 +26,8 @@ import numpy as np
 from .failures import ActiveFailure
 from .params import AircraftParams
 from .physics.rotations import quat_from_euler
-from .snapshot import Snapshot, StrutView, wheel_locked
+from .runway import HYDROPLANING_RATIO
+from .snapshot import Snapshot, StrutView, hydroplaning, wheel_locked
 
 STATUSES = ("idle", "running", "frozen", "stopped", "error")
 # event types the trainee's view may see (a pilot perceives touchdowns, not the set-up)
@@ -169,7 +170,9 @@ def snapshot_from_row(row: Mapping[str, float], aircraft: AircraftParams, active
             side_force_N=g(f"{n}_side_force_N"), limit_N=float(sever_limit_N) if sever_limit_N else design_load_N,
             # recordings made before the friction columns existed have none: such wheels roll
             grip_ratio=g(f"{n}_mu_y") / sp.mu_kinetic if wow and tire and f"{n}_mu_y" in row else 1.0,
-            wheel_locked=wheel_locked(g(f"{n}_mu_x"), g(f"{n}_mu_y"))))
+            wheel_locked=wheel_locked(g(f"{n}_mu_x"), g(f"{n}_mu_y")),
+            hydroplaning=wow and hydroplaning(g(f"{n}_mu_y"), sp.mu_kinetic, bool(getattr(runway, "flooded", False)),
+                                              HYDROPLANING_RATIO)))
     phi, th, psi = g("phi_deg"), g("theta_deg"), g("psi_deg")
     bottoms = [g(f"{sp.name}_wheel_bottom_height_m") for sp in aircraft.gear]
     return Snapshot(

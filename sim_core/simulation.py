@@ -583,7 +583,7 @@ class Simulation:
     # --- outputs -----------------------------------------------------------------------------
     def snapshot(self, design_load_N: float = 60000.0):
         """A frozen ``Snapshot`` of the current instant (for the scene and instruments)."""
-        from .snapshot import Snapshot, StrutView, wheel_locked
+        from .snapshot import Snapshot, StrutView, hydroplaning, wheel_locked
         _dx, dS, dG, _flags = self.evaluate()
         x = self.x
         ac = self.aircraft
@@ -613,8 +613,8 @@ class Simulation:
                 grip_ratio=(float(dS[i, ix.D_MU_Y]) / sp.mu_kinetic if dS[i, ix.D_WOW] > 0.5 and row[ix.SP_TIRE] > 0.5
                             else 1.0),
                 hydroplaning=bool(dS[i, ix.D_WOW] > 0.5 and self.B[ix.B_RWY_ON] > 0.5
-                                  and float(dS[i, ix.D_MU_Y]) <= self.B[ix.B_RWY_HYD_RATIO] * sp.mu_kinetic * (1 + 1e-9)
-                                  and self.runway.flooded),
+                                  and hydroplaning(float(dS[i, ix.D_MU_Y]), sp.mu_kinetic, self.runway.flooded,
+                                                   float(self.B[ix.B_RWY_HYD_RATIO]))),
                 wheel_locked=wheel_locked(float(dS[i, ix.D_MU_X]), float(dS[i, ix.D_MU_Y]))))
         c = self.controls
         return Snapshot(

@@ -20,6 +20,14 @@ def wheel_locked(mu_x: float, mu_y: float) -> bool:
     return mu_y > 0.0 and mu_x >= mu_y
 
 
+def hydroplaning(mu_y: float, mu_kinetic: float, flooded: bool, hydroplaning_ratio: float) -> bool:
+    """Whether a wheel on the runway hydroplanes: the runway has standing water or slush deeper
+    than 3 mm (``flooded``) and the wheel's friction limit ``mu_y`` (the telemetry's
+    ``<strut>_mu_y``) is down to the hydroplaning ratio of its dry ``mu_kinetic``
+    (docs/runway.md). ``mu_y`` is 0 without contact, so an airborne wheel never hydroplanes."""
+    return flooded and 0.0 < mu_y <= hydroplaning_ratio * mu_kinetic * (1.0 + 1e-9)
+
+
 @dataclass(frozen=True)
 class StrutView:
     name: str

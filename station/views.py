@@ -280,6 +280,16 @@ def landing_report(frame: Frame, log: EventLog) -> str:
     return "  \n".join(lines)
 
 
+def strut_flags(view) -> str:
+    """What the instructor is told of a wheel besides its load: " WOW" on the runway, then
+    " brake-locked skid" when its brake has locked it (``StrutView.wheel_locked``) and
+    " HYDROPLANING" on standing water above its hydroplaning speed; "" in the air."""
+    if not view.wow:
+        return ""
+    return (" WOW" + (" brake-locked skid" if getattr(view, "wheel_locked", False) else "")
+            + (" HYDROPLANING" if getattr(view, "hydroplaning", False) else ""))
+
+
 def status_md(frame: Frame) -> str:
     """The instructor's flight status (markdown), failures included."""
     snap = frame.snap
@@ -287,7 +297,7 @@ def status_md(frame: Frame) -> str:
         return f"({status_word(frame)})"
     fails = [f"{strut_label(a.spec.strut)}: {describe_failure(a.spec.kind, a.spec.severity, a.spec.frequency_hz)} "
              f"(t={a.t_s:.2f} s)" for a in frame.active_failures]
-    loads = ", ".join(f"{strut_label(s.name)} {s.oleo_force_N / 1000:5.1f} kN{' WOW' if s.wow else ''}" for s in snap.struts)
+    loads = ", ".join(f"{strut_label(s.name)} {s.oleo_force_N / 1000:5.1f} kN{strut_flags(s)}" for s in snap.struts)
     return (f"**{status_word(frame)}**, run `{frame.run.run_id if frame.run else '-'}`  \n"
             f"t {snap.t_s:.1f} s, x {snap.pos_ned_m[0]:.0f} m, y {snap.pos_ned_m[1]:.1f} m, "
             f"h {snap.h_cg_m:.1f} m, TAS {snap.tas_mps:.1f} m/s, GS {snap.gs_mps:.1f} m/s  \n"

@@ -1,10 +1,13 @@
 """A wheel its brake locks skids instead of rolling: the friction limit columns of the telemetry
 (``<strut>_mu_x``, ``_mu_y``), ``StrutView.wheel_locked`` live and in a replay, and the scene's
-wheel, which stops turning.
+wheel, which stops turning. A wheel on standing water above its hydroplaning speed hydroplanes
+(``StrutView.hydroplaning``), live and in a replay; the instructor's status says both.
 
 The expected coefficients come from the bizjet's file (assets/aircraft/bizjet.toml): mains
 mu_rolling 0.02, mu_brake_max 0.58, mu_kinetic 0.6 (full brakes reach mu_kinetic, thesis
-Fig. 46); nose mu_rolling 0.02, no brake, mu_kinetic 0.6.
+Fig. 46); nose mu_rolling 0.02, no brake, mu_kinetic 0.6. Hydroplaning (docs/runway.md): water
+deeper than 3 mm, above Horne's 9 sqrt(p) kt (49.7 m/s at the bizjet's 115 psi), leaves 0.05 of
+the dry grip.
 """
 from __future__ import annotations
 
@@ -12,22 +15,25 @@ import numpy as np
 import pytest
 
 from conftest import simulate
-from sim_core.frames import snapshot_from_row
-from sim_core.snapshot import wheel_locked
+from sim_core.frames import Frame, snapshot_from_row
+from sim_core.runway import parse_runway
+from sim_core.snapshot import hydroplaning, wheel_locked
 from station import scene as sc
+from station import views as V
 from test_scene import _RecordingSceneApi
 
 MAIN_ROLL, MAIN_BRAKE, MAIN_KIN = 0.02, 0.58, 0.6
 NOSE_ROLL, NOSE_KIN = 0.02, 0.6
 
 
-def rolling(brake_left=0.0, brake_right=0.0, failures=(), duration_s=1.0):
-    """The bizjet rolling on a dry runway from 30 m/s, throttle closed."""
-    sim, tel = simulate({
-        "aircraft": "bizjet", "condition": "runway", "duration_s": duration_s, "record_hz": 100,
-        "controls": {"throttle": 0.0, "flaps": "up", "brake_left": brake_left, "brake_right": brake_right},
-        "initial": {"forward_speed_mps": 30.0}, "failures": list(failures)})
-    return sim, tel
+def rolling(brake_left=0.0, brake_right=0.0, failures=(), duration_s=1.0, speed_mps=30.0, runway=None):
+    """The bizjet rolling from ``speed_mps`` (a dry runway unless told), throttle closed."""
+    raw = {"aircraft": "bizjet", "condition": "runway", "duration_s": duration_s, "record_hz": 100,
+           "controls": {"throttle": 0.0, "flaps": "up", "brake_left": brake_left, "brake_right": brake_right},
+           "initial": {"forward_speed_mps": speed_mps}, "failures": list(failures)}
+    if runway is not None:
+        raw["runway"] = runway
+    return simulate(raw)
 
 
 def view(snap, name):
@@ -111,3 +117,59 @@ def test_the_scene_stops_a_locked_wheel_and_turns_a_rolling_one():
     assert view(sim.snapshot(), "left").wheel_locked
     assert len(set(spins["left"])) == 1                      # locked: never turned
     assert len(set(spins["right"])) == 3 and len(set(spins["nose"])) == 3
+
+
+WATER = {"contaminant": "water", "depth_mm": 6.0}
+
+
+def test_the_hydroplaning_predicate():
+    assert hydroplaning(0.03, 0.6, True, 0.05)                  # 0.05 of 0.6
+    assert not hydroplaning(0.031, 0.6, True, 0.05)
+    assert not hydroplaning(0.03, 0.6, False, 0.05)             # not flooded: only a slippery runway
+    assert not hydroplaning(0.0, 0.6, True, 0.05)               # no contact
+
+
+def test_on_standing_water_the_wheels_hydroplane_fast_and_grip_slow():
+    sim, tel = rolling(speed_mps=60.0, runway=WATER)
+    assert tel["gs_mps"][-1] > 49.7 + 1.0                       # still above the hydroplaning speed
+    late = tel["t_s"] > 0.5
+    for s in ("nose", "left", "right"):
+        assert tel[f"{s}_mu_y"][late] == pytest.approx(0.05 * MAIN_KIN, abs=1e-9)
+    snap = sim.snapshot()
+    assert all(v.hydroplaning for v in snap.struts)
+    assert all(v.grip_ratio == pytest.approx(0.05) for v in snap.struts)
+    sim, tel = rolling(speed_mps=40.0, runway=WATER)            # below it: wet grip, no hydroplaning
+    assert not any(v.hydroplaning for v in sim.snapshot().struts)
+    assert tel["left_mu_y"][-1] > 0.2 * MAIN_KIN
+
+
+def test_a_replay_row_on_standing_water_hydroplanes_as_the_live_run_did():
+    sim, tel = rolling(brake_left=1.0, speed_mps=60.0, runway=WATER)
+    row = {name: float(col[-1]) for name, col in tel.items()}
+    live = sim.snapshot()
+    assert all(v.hydroplaning for v in live.struts)
+    replay = snapshot_from_row(row, sim.scenario.aircraft, runway=parse_runway(WATER))
+    for v in live.struts:
+        r = view(replay, v.name)
+        assert r.hydroplaning == v.hydroplaning and r.wheel_locked == v.wheel_locked, v.name
+    # the same friction on a runway the replay does not know to be flooded: no hydroplaning
+    assert not any(v.hydroplaning for v in snapshot_from_row(row, sim.scenario.aircraft).struts)
+
+
+def _status(sim) -> str:
+    return V.status_md(Frame(seq=1, status="running", run=None, snap=sim.snapshot()))
+
+
+def test_the_instructor_is_told_which_wheel_skids_or_hydroplanes():
+    sim, _ = rolling(brake_left=1.0)
+    text = _status(sim)
+    assert "Left main" in text and "brake-locked skid" in text and "HYDROPLANING" not in text
+    left = text[text.index("Left main"):].split(",")[0]
+    right = text[text.index("Right main"):].split(",")[0].split("  \n")[0]
+    assert "brake-locked skid" in left and "WOW" in left
+    assert "skid" not in right and "WOW" in right
+    sim, _ = rolling(speed_mps=60.0, runway=WATER)
+    assert _status(sim).count("HYDROPLANING") == 3
+    sim, _ = simulate({"aircraft": "bizjet", "duration_s": 0.1, "controls": {"throttle": 0.6, "flaps": "up"},
+                       "initial": {"altitude_m": 100.0, "forward_speed_mps": 67.0}})
+    assert "WOW" not in _status(sim) and "skid" not in _status(sim)
