@@ -25,9 +25,9 @@ import numpy as np
 
 from .failures import ActiveFailure
 from .params import AircraftParams
-from .physics.rotations import quat_from_euler
+from .physics.rotations import dcm, quat_from_euler
 from .runway import HYDROPLANING_RATIO
-from .snapshot import Snapshot, StrutView, hydroplaning, wheel_locked
+from .snapshot import Snapshot, StrutView, hydroplaning, wheel_locked, wheel_x_m
 
 STATUSES = ("idle", "running", "frozen", "stopped", "error")
 # event types the trainee's view may see (a pilot perceives touchdowns, not the set-up)
@@ -149,6 +149,9 @@ def snapshot_from_row(row: Mapping[str, float], aircraft: AircraftParams, active
     active_kinds = active_kinds or {}
     struts = []
     gear_pos = g("gear_pos", 1.0)
+    phi, th, psi = g("phi_deg"), g("theta_deg"), g("psi_deg")
+    quat = quat_from_euler(math.radians(phi), math.radians(th), math.radians(psi))
+    r_be = dcm(np.asarray(quat, dtype=float))
     for sp in aircraft.gear:
         n = sp.name
         xs, _ys, zs = sp.strut_axes_b()
@@ -171,13 +174,14 @@ def snapshot_from_row(row: Mapping[str, float], aircraft: AircraftParams, active
             # recordings made before the friction columns existed have none: such wheels roll
             grip_ratio=g(f"{n}_mu_y") / sp.mu_kinetic if wow and tire and f"{n}_mu_y" in row else 1.0,
             wheel_locked=wheel_locked(g(f"{n}_mu_x"), g(f"{n}_mu_y")),
-            hydroplaning=wow and hydroplaning(g(f"{n}_mu_y"), sp.mu_kinetic, bool(getattr(runway, "flooded", False)),
-                                              HYDROPLANING_RATIO)))
-    phi, th, psi = g("phi_deg"), g("theta_deg"), g("psi_deg")
+            hydroplaning=wow and runway is not None and hydroplaning(
+                g(f"{n}_mu_y"), sp.mu_kinetic,
+                runway.flooded_at(wheel_x_m(g("x_m"), r_be, sp.attach_b_m, zs, g(f"{n}_hub_dist_m", sp.hub_unloaded_m))),
+                HYDROPLANING_RATIO)))
     bottoms = [g(f"{sp.name}_wheel_bottom_height_m") for sp in aircraft.gear]
     return Snapshot(
         t_s=g("t_s"), step=0, pos_ned_m=(g("x_m"), g("y_m"), -g("h_cg_m")),
-        quat_wxyz=tuple(float(q) for q in quat_from_euler(math.radians(phi), math.radians(th), math.radians(psi))),
+        quat_wxyz=tuple(float(q) for q in quat),
         euler_deg=(phi, th, psi), vel_body_mps=(g("u_mps"), g("v_mps"), g("w_mps")),
         rates_degps=(g("p_degps"), g("q_degps"), g("r_degps")), gs_mps=g("gs_mps"), tas_mps=g("tas_mps"),
         vs_mps=g("vs_mps"), h_cg_m=g("h_cg_m"), alt_m=g("alt_m"), alpha_deg=g("alpha_deg"), gear_pos=gear_pos,

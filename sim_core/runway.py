@@ -186,6 +186,12 @@ class RunwayCondition:
     def flooded(self) -> bool:
         return any(s.flooded for s in self.thirds)
 
+    def flooded_at(self, x_m: float) -> bool:
+        """Whether the third at ``x_m`` along the runway (from the threshold, as the kernel's
+        ``runway_ratio`` picks it) has standing water or slush deeper than 3 mm."""
+        x1, x2 = runway_thirds_m()
+        return self.thirds[0 if x_m < x1 else (1 if x_m < x2 else 2)].flooded
+
     @property
     def codes(self) -> tuple[float, float, float]:
         return tuple(s.code for s in self.thirds)  # type: ignore

@@ -298,9 +298,7 @@ class Simulation:
         gs = float(math.hypot(v[0], v[1]))
         from .physics.rotations import dcm
         x_wheel = float(self.x[ix.X_N] + (dcm(self.x[ix.Q0:ix.Q3 + 1]) @ np.asarray(sp.attach_b_m))[0])
-        x1, x2 = self.B[ix.B_RWY_X1], self.B[ix.B_RWY_X2]
-        third = self.runway.thirds[0 if x_wheel < x1 else (1 if x_wheel < x2 else 2)]
-        value = v_spin if (third.flooded and gs > v_spin) else v_dyn
+        value = v_spin if (self.runway.flooded_at(x_wheel) and gs > v_spin) else v_dyn
         self.failures.nominal[i, ix.SP_V_HYD] = value
         self.failures.rows[i, ix.SP_V_HYD] = value
 
@@ -583,10 +581,12 @@ class Simulation:
     # --- outputs -----------------------------------------------------------------------------
     def snapshot(self, design_load_N: float = 60000.0):
         """A frozen ``Snapshot`` of the current instant (for the scene and instruments)."""
-        from .snapshot import Snapshot, StrutView, hydroplaning, wheel_locked
+        from .physics.rotations import dcm
+        from .snapshot import Snapshot, StrutView, hydroplaning, wheel_locked, wheel_x_m
         _dx, dS, dG, _flags = self.evaluate()
         x = self.x
         ac = self.aircraft
+        r_be = dcm(x[ix.Q0:ix.Q3 + 1])
         vel_e = self._velocity_earth()
         struts = []
         deployed_all = x[ix.GEAR] >= 0.999
@@ -613,7 +613,9 @@ class Simulation:
                 grip_ratio=(float(dS[i, ix.D_MU_Y]) / sp.mu_kinetic if dS[i, ix.D_WOW] > 0.5 and row[ix.SP_TIRE] > 0.5
                             else 1.0),
                 hydroplaning=bool(dS[i, ix.D_WOW] > 0.5 and self.B[ix.B_RWY_ON] > 0.5
-                                  and hydroplaning(float(dS[i, ix.D_MU_Y]), sp.mu_kinetic, self.runway.flooded,
+                                  and hydroplaning(float(dS[i, ix.D_MU_Y]), sp.mu_kinetic,
+                                                   self.runway.flooded_at(wheel_x_m(float(x[ix.X_N]), r_be, sp.attach_b_m,
+                                                                                    zs, float(dS[i, ix.D_L]))),
                                                    float(self.B[ix.B_RWY_HYD_RATIO]))),
                 wheel_locked=wheel_locked(float(dS[i, ix.D_MU_X]), float(dS[i, ix.D_MU_Y]))))
         c = self.controls

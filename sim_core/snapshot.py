@@ -21,11 +21,18 @@ def wheel_locked(mu_x: float, mu_y: float) -> bool:
 
 
 def hydroplaning(mu_y: float, mu_kinetic: float, flooded: bool, hydroplaning_ratio: float) -> bool:
-    """Whether a wheel on the runway hydroplanes: the runway has standing water or slush deeper
-    than 3 mm (``flooded``) and the wheel's friction limit ``mu_y`` (the telemetry's
-    ``<strut>_mu_y``) is down to the hydroplaning ratio of its dry ``mu_kinetic``
-    (docs/runway.md). ``mu_y`` is 0 without contact, so an airborne wheel never hydroplanes."""
+    """Whether a wheel on the runway hydroplanes: the third it is on has standing water or slush
+    deeper than 3 mm (``flooded``; ``RunwayCondition.flooded_at``) and the wheel's friction limit
+    ``mu_y`` (the telemetry's ``<strut>_mu_y``) is down to the hydroplaning ratio of its dry
+    ``mu_kinetic`` (docs/runway.md). Only on a flooded third: wet ice's ratio is the same 0.05.
+    ``mu_y`` is 0 without contact, so an airborne wheel never hydroplanes."""
     return flooded and 0.0 < mu_y <= hydroplaning_ratio * mu_kinetic * (1.0 + 1e-9)
+
+
+def wheel_x_m(x_n_m: float, dcm_be, attach_b_m, sdl_b, hub_dist_m: float) -> float:
+    """A wheel hub's distance along the runway [m]: the CG's ``x_n_m`` plus the earth x of the
+    hub's body position ``attach + hub_dist sdl`` (``dcm_be``: body to earth)."""
+    return float(x_n_m + sum(dcm_be[0][j] * (attach_b_m[j] + hub_dist_m * sdl_b[j]) for j in range(3)))
 
 
 @dataclass(frozen=True)

@@ -156,6 +156,23 @@ def test_a_replay_row_on_standing_water_hydroplanes_as_the_live_run_did():
     assert not any(v.hydroplaning for v in snapshot_from_row(row, sim.scenario.aircraft).struts)
 
 
+def test_wet_ice_beside_standing_water_is_slippery_not_hydroplaning():
+    # wet ice's friction ratio is 0.02 / 0.40 = 0.05, the hydroplaning ratio's value: only the
+    # third the wheel is on tells the two apart (the bizjet starts in the touchdown third)
+    ice_first = {"contaminant": ["wet_ice", "water", "water"], "depth_mm": [0.0, 6.0, 6.0]}
+    sim, tel = rolling(speed_mps=60.0, runway=ice_first)
+    assert tel["x_m"][-1] < 2500.0 / 3.0
+    assert tel["left_mu_y"][-1] == pytest.approx(0.05 * MAIN_KIN, abs=1e-9)
+    row = {name: float(col[-1]) for name, col in tel.items()}
+    for snap in (sim.snapshot(), snapshot_from_row(row, sim.scenario.aircraft, runway=parse_runway(ice_first))):
+        assert not any(v.hydroplaning for v in snap.struts)
+    water_first = {"contaminant": ["water", "wet_ice", "wet_ice"], "depth_mm": [6.0, 0.0, 0.0]}
+    sim, tel = rolling(speed_mps=60.0, runway=water_first)
+    row = {name: float(col[-1]) for name, col in tel.items()}
+    for snap in (sim.snapshot(), snapshot_from_row(row, sim.scenario.aircraft, runway=parse_runway(water_first))):
+        assert all(v.hydroplaning for v in snap.struts)
+
+
 def _status(sim) -> str:
     return V.status_md(Frame(seq=1, status="running", run=None, snap=sim.snapshot()))
 
