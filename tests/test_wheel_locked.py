@@ -173,6 +173,32 @@ def test_wet_ice_beside_standing_water_is_slippery_not_hydroplaning():
         assert all(v.hydroplaning for v in snap.struts)
 
 
+def test_a_recorded_run_replays_hydroplaning_until_the_instructor_dries_the_runway(tmp_path):
+    import json
+
+    from conftest import ROOT
+    from sim_core import telemetry
+    from sim_core.commands import SetRunway
+    from sim_core.frames import RunInfo, frames_from_recording
+    from sim_core.runner import run_scenario
+    from sim_core.scenario import scenario_from_dict
+    scen = scenario_from_dict({
+        "aircraft": "bizjet", "condition": "runway", "duration_s": 2.0, "record_hz": 100, "runway": WATER,
+        "controls": {"throttle": 0.0, "flaps": "up"}, "initial": {"forward_speed_mps": 60.0}},
+        ROOT / "assets" / "scenarios" / "inline.toml")
+    run_scenario(scen, tmp_path / "r", commands=[(1000, SetRunway.of())])      # dry from t = 1 s
+    tel = telemetry.read_csv(tmp_path / "r" / "telemetry.csv")
+    cols = tuple(tel)
+    events = [json.loads(line) for line in (tmp_path / "r" / "events.jsonl").read_text().splitlines()]
+    info = RunInfo(run_id="r", condition=scen.condition, aircraft=scen.aircraft, columns=cols, dt_s=scen.dt_s,
+                   record_every=scen.record_every, runway=scen.runway)
+    wet, dry = frames_from_recording(np.column_stack([tel[c] for c in cols]), cols, events, info, [0.9, 1.5])
+    assert all(v.hydroplaning for v in wet.snap.struts)
+    assert "HYDROPLANING" in V.status_md(wet)
+    assert not any(v.hydroplaning for v in dry.snap.struts)
+    assert all(v.grip_ratio == pytest.approx(1.0) for v in dry.snap.struts)
+
+
 def _status(sim) -> str:
     return V.status_md(Frame(seq=1, status="running", run=None, snap=sim.snapshot()))
 
