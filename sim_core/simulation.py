@@ -587,7 +587,7 @@ class Simulation:
         x = self.x
         ac = self.aircraft
         r_be = dcm(x[ix.Q0:ix.Q3 + 1])
-        vel_e = self._velocity_earth()
+        vel_e = r_be @ x[ix.U:ix.W + 1]
         struts = []
         deployed_all = x[ix.GEAR] >= 0.999
         for i, sp in enumerate(ac.gear):
@@ -612,7 +612,7 @@ class Simulation:
                 limit_N=float(sever) if sever else design_load_N,
                 grip_ratio=(float(dS[i, ix.D_MU_Y]) / sp.mu_kinetic if dS[i, ix.D_WOW] > 0.5 and row[ix.SP_TIRE] > 0.5
                             else 1.0),
-                hydroplaning=bool(dS[i, ix.D_WOW] > 0.5 and self.B[ix.B_RWY_ON] > 0.5
+                hydroplaning=bool(dS[i, ix.D_WOW] > 0.5
                                   and hydroplaning(float(dS[i, ix.D_MU_Y]), sp.mu_kinetic,
                                                    self.runway.flooded_at(wheel_x_m(float(x[ix.X_N]), r_be, sp.attach_b_m,
                                                                                     zs, float(dS[i, ix.D_L]))),

@@ -286,8 +286,7 @@ def strut_flags(view) -> str:
     " HYDROPLANING" on standing water above its hydroplaning speed; "" in the air."""
     if not view.wow:
         return ""
-    return (" WOW" + (" brake-locked skid" if getattr(view, "wheel_locked", False) else "")
-            + (" HYDROPLANING" if getattr(view, "hydroplaning", False) else ""))
+    return " WOW" + (" brake-locked skid" if view.wheel_locked else "") + (" HYDROPLANING" if view.hydroplaning else "")
 
 
 def status_md(frame: Frame) -> str:

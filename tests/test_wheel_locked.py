@@ -11,11 +11,17 @@ the dry grip.
 """
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
-from conftest import simulate
-from sim_core.frames import Frame, snapshot_from_row
+from conftest import ROOT, simulate
+from sim_core import telemetry
+from sim_core.commands import SetRunway
+from sim_core.frames import Frame, RunInfo, frames_from_recording, snapshot_from_row
+from sim_core.runner import run_scenario
+from sim_core.scenario import scenario_from_dict
 from sim_core.runway import parse_runway
 from sim_core.snapshot import hydroplaning, wheel_locked
 from station import scene as sc
@@ -174,14 +180,6 @@ def test_wet_ice_beside_standing_water_is_slippery_not_hydroplaning():
 
 
 def test_a_recorded_run_replays_hydroplaning_until_the_instructor_dries_the_runway(tmp_path):
-    import json
-
-    from conftest import ROOT
-    from sim_core import telemetry
-    from sim_core.commands import SetRunway
-    from sim_core.frames import RunInfo, frames_from_recording
-    from sim_core.runner import run_scenario
-    from sim_core.scenario import scenario_from_dict
     scen = scenario_from_dict({
         "aircraft": "bizjet", "condition": "runway", "duration_s": 2.0, "record_hz": 100, "runway": WATER,
         "controls": {"throttle": 0.0, "flaps": "up"}, "initial": {"forward_speed_mps": 60.0}},
