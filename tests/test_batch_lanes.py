@@ -185,3 +185,49 @@ def test_a_narrow_block_computes_its_own_lanes_and_touches_no_other(diag):
     assert np.isnan(dX[:, width:]).all() and np.isnan(dS[:, :, width:]).all()
     if diag:
         assert np.isnan(dG[:, width:]).all() and (flags[:, width:] == -7).all()
+
+
+def _five_strut_states():
+    """(name, x, t, B, S, P, U) of an aircraft of five struts (the bizjet with a second nose wheel
+    and a second pair of mains beside its own), rolling and at rest, and with the first extra
+    strut's brake jammed: ``gear.struts_forces`` runs such an aircraft in chunks of STRUT_CHUNK
+    struts (four, then one), where the tricycle's three struts are unrolled."""
+    from sim_core.config import read_toml
+    from sim_core.scenario import scenario_from_dict
+    ac = read_toml(ROOT / "assets" / "aircraft" / "bizjet.toml")
+    for src, name, dy in (("nose", "nose_b", 0.4), ("left", "left_b", -0.6)):
+        strut = dict(ac["gear"][src])
+        x, y, z = strut["attach_b_m"]
+        strut["attach_b_m"] = [x, y + dy, z]
+        ac["gear"][name] = strut
+    out = []
+    for scen_name, steps in (("half_thrust.toml", 1500), ("rest.toml", 500)):
+        path = SCEN / scen_name
+        scen = scenario_from_dict(read_toml(path), path, [], aircraft_dict=ac)
+        sim = Simulation(scen)
+        assert len(sim.strut_names) == 5
+        sim.advance(steps)
+        out.append((scen_name, sim.x.copy(), sim.t, sim.B.copy(), sim.S.copy(), sim.P.copy(), sim.U.copy()))
+        S = sim.S.copy()
+        S[3, ix.SP_BRAKE_JAM] = 1.0
+        out.append((scen_name + " brake jammed", sim.x.copy(), sim.t, sim.B.copy(), S, sim.P.copy(),
+                    sim.U.copy()))
+    return out
+
+
+@pytest.mark.parametrize("diag", [True, False], ids=["first stage", "later stages"])
+def test_an_aircraft_of_five_struts_is_the_same_in_a_block_and_alone(diag):
+    """Any number of struts other than three takes ``gear.struts_forces``' chunked loop in the
+    single-aircraft derivative; it too gives every lane of a block (``strut_core`` strut after
+    strut) the bits of the aircraft alone."""
+    states = _five_strut_states()
+    for s in states:   # the struts carry load: the extra struts are not idle
+        assert np.count_nonzero(_single(s)[1][:, ix.D_F_TIRE]) == 5, s[0]
+    dX, dS, dG, flags, thr = _block(states, diag, kernel.block_width(len(states)))
+    for k, state in enumerate(states):
+        dx1, dS1, dG1, flags1, thr1 = _single(state)
+        assert _same_bits(dX[:, k], dx1), f"lane {k} ({state[0]}): state derivative"
+        if diag:
+            assert _same_bits(dS[:, :, k], dS1), f"lane {k} ({state[0]}): strut diagnostics"
+            assert _same_bits(dG[:, k], dG1), f"lane {k} ({state[0]}): global diagnostics"
+            assert flags[:, k].tolist() == flags1.tolist(), f"lane {k} ({state[0]}): contact flags"

@@ -494,11 +494,20 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
 # --- all the struts of one aircraft, part by part (issue 17) ------------------------------------
 # Each strut is a long chain of dependent operations (a division, two square roots, the
 # friction's limits, the stops); one strut after the other, the processor runs little of the next
-# chain while it waits on the last. ``struts_forces`` takes up to STRUT_CHUNK struts at a time:
-# first every strut's ``strut_contact``, then every strut's ``strut_force``, so that the chains of
-# neighbouring struts overlap. The values between the two parts wait in a small array on the
-# stack (``_stack_array``: no allocation). The operations, and the order of the sums, are those of
-# ``strut_core`` strut after strut, so the results are the same to the bit.
+# chain while it waits on the last. ``struts_forces`` therefore runs every strut's
+# ``strut_contact`` first, then every strut's ``strut_force``, so that the chains of neighbouring
+# struts overlap:
+#
+# - a tricycle's three struts (``_struts3``) unrolled, with constant strut indices: the values
+#   between the two parts stay in registers, and the compiler schedules the three struts' code
+#   together (tenth round: the single-aircraft step 0.90 of the chunked loop's, docs/speed.md);
+# - any other number of struts (``_struts_chunked``) in chunks of up to STRUT_CHUNK struts, the
+#   values between the two parts waiting in a small array on the stack (``_stack_array``: no
+#   allocation).
+#
+# The operations, and the order of the sums, are those of ``strut_core`` strut after strut, so
+# the results are the same to the bit (tests/test_batch_lanes.py compares both with the batch's
+# ``strut_core``).
 STRUT_CHUNK = 4
 N_CARRY = 30   # strut_contact's 27 values, psi, f_imp, f_pn
 
@@ -572,11 +581,59 @@ def struts_forces(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R
                   diag):
     """Every strut of lane ``k`` as ``strut_turn``, ``oleo_pneumatic``, ``strut_runway`` (if
     ``rwy``) and ``strut_core`` strut after strut would do them (the same derivatives, diagnostics
-    and sums), in chunks of STRUT_CHUNK struts part by part. Returns the struts' force and moment
-    on the airframe summed in strut order (Fx, Fy, Fz, Mx, My, Mz)."""
+    and sums), part by part (the comment above). Returns the struts' force and moment on the
+    airframe summed in strut order (Fx, Fy, Fz, Mx, My, Mz)."""
+    if S.shape[0] == 3:
+        return _struts3(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed,
+                        rwy, diag)
+    return _struts_chunked(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed,
+                           rwy, diag)
+
+
+@njit(**_LANE)
+def _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy,
+                diag, i):
+    """The first part of strut ``i``: its turning angle, pneumatic oleo force, runway friction
+    (if ``rwy``) and ``strut_contact``. Returns (``strut_contact``'s values, psi, f_imp, f_pn)."""
+    off = ix.N_BODY_STATES + ix.STRUT_STATES * i
+    psi, cpsi, spsi, f_imp = strut_turn(S, i, k, U[ix.IN_STEERING, k], gs, t)
+    f_pn = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
+    if rwy:
+        strut_runway(X, B, S, i, k, R00, R01, R02, R10, R11, R12)
+    fold_c = fold_cos(S, i, k, X, deployed) if diag else 1.0
+    c = strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed, cpsi, spsi,
+                      fold_c, dX, dS, diag)
+    return c, psi, f_imp, f_pn
+
+
+@njit(**_LANE)
+def _struts3(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy, diag):
+    """``struts_forces`` of exactly three struts, unrolled."""
+    c0, psi0, fi0, fp0 = _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs,
+                                     deployed, rwy, diag, 0)
+    c1, psi1, fi1, fp1 = _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs,
+                                     deployed, rwy, diag, 1)
+    c2, psi2, fi2, fp2 = _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs,
+                                     deployed, rwy, diag, 2)
+    o = ix.N_BODY_STATES
+    n = ix.STRUT_STATES
+    a0, a1, a2, a3, a4, a5 = strut_force(S, 0, k, X, o, R00, R01, R02, R10, R11, R12, R20, R21, R22, c0, psi0,
+                                         fi0, fp0, dX, dS, diag)
+    b0, b1, b2, b3, b4, b5 = strut_force(S, 1, k, X, o + n, R00, R01, R02, R10, R11, R12, R20, R21, R22, c1,
+                                         psi1, fi1, fp1, dX, dS, diag)
+    d0, d1, d2, d3, d4, d5 = strut_force(S, 2, k, X, o + 2 * n, R00, R01, R02, R10, R11, R12, R20, R21, R22, c2,
+                                         psi2, fi2, fp2, dX, dS, diag)
+    # summed in strut order from zero, as the chunked loop sums them (0.0 + x is not x for -0.0)
+    return (((0.0 + a0) + b0) + d0, ((0.0 + a1) + b1) + d1, ((0.0 + a2) + b2) + d2, ((0.0 + a3) + b3) + d3,
+            ((0.0 + a4) + b4) + d4, ((0.0 + a5) + b5) + d5)
+
+
+@njit(**_LANE)
+def _struts_chunked(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy,
+                    diag):
+    """``struts_forces`` of any number of struts, in chunks of STRUT_CHUNK struts."""
     ns = S.shape[0]
     W = _stack_array(STRUT_CHUNK, N_CARRY)
-    steer = U[ix.IN_STEERING, k]
     gfx = 0.0
     gfy = 0.0
     gfz = 0.0
@@ -586,14 +643,8 @@ def struts_forces(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R
     for i0 in range(0, ns, STRUT_CHUNK):
         i1 = min(ns, i0 + STRUT_CHUNK)
         for i in range(i0, i1):
-            off = ix.N_BODY_STATES + ix.STRUT_STATES * i
-            psi, cpsi, spsi, f_imp = strut_turn(S, i, k, steer, gs, t)
-            f_pn = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
-            if rwy:
-                strut_runway(X, B, S, i, k, R00, R01, R02, R10, R11, R12)
-            fold_c = fold_cos(S, i, k, X, deployed) if diag else 1.0
-            c = strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed,
-                              cpsi, spsi, fold_c, dX, dS, diag)
+            c, psi, f_imp, f_pn = _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21,
+                                              R22, gs, deployed, rwy, diag, i)
             _put(W, i - i0, c, psi, f_imp, f_pn)
         for i in range(i0, i1):
             off = ix.N_BODY_STATES + ix.STRUT_STATES * i
