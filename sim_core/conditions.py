@@ -78,9 +78,15 @@ START_PENETRATION_LIMIT_M = 0.02
 def _check_airframe_above_runway(scen: Scenario, phi: float, theta: float, psi: float, z_d: float) -> None:
     """A start with part of the airframe (a wing tip of a steep roll, the tail of a high pitch)
     below the runway is refused with the point and its depth, not run."""
+    points = scen.aircraft.structure.points
+    if not points:
+        return
     leb = dcm_from_euler(phi, theta, psi)
-    for name, p in scen.aircraft.structure.points:
-        depth = z_d + float(leb[2] @ np.asarray(p))
+    # every point's depth in one product; the loop below only names the first too deep
+    depths = z_d + np.array([p for _name, p in points], dtype=float) @ leb[2]
+    if not np.any(depths > START_PENETRATION_LIMIT_M):
+        return
+    for (name, _p), depth in zip(points, depths.tolist()):
         if depth > START_PENETRATION_LIMIT_M:
             ini = scen.initial
             field = ("initial.altitude_m" if ini is not None and ini.altitude_m is not None else "initial.euler_deg")

@@ -22,7 +22,8 @@ memory), so a large sweep costs its physics, not its files.
 Variants are named ``f<factor>`` (``f0.75``, ``f1``, ``f1.25``). Each factor multiplies every
 given parameter's base value (its value in the scenario with ``sets`` applied), so two keys
 (``aircraft.gear.left.k_oleo_N_per_m`` and ``...right...``) sweep the two mains as one. Every
-variant is loaded with ``load_scenario`` and validated as usual.
+variant is loaded as ``load_scenario`` loads a file (from the file's table, read once) and
+validated as usual.
 
 How the variants run
 --------------------
@@ -75,13 +76,13 @@ from numba import get_num_threads, njit, parallel_chunksize, prange
 
 from . import telemetry
 from .conditions import RUNWAY_LENGTH_M, RUNWAY_WIDTH_M
-from .config import ConfigError
+from .config import ConfigError, read_toml
 from .metrics import METRIC_NAMES, response_metrics, settled_mean
 from .physics import layout as ix
 from .physics.kernel import BLOCK_LANE_COST, record_width, run_batch
 from .recorder import json_safe
 from .runner import closing_rows, run_in_memory, run_scenario, save_run_inputs, summarize
-from .scenario import Scenario, load_scenario, scenario_from_dict
+from .scenario import Scenario, resolve_scenario_path, scenario_from_dict
 from .simulation import Simulation
 
 # Contact events per variant that the batch kernel keeps and steps past in one launch (a drop
@@ -212,7 +213,11 @@ def _loader(scenario: str | Path | Scenario):
     if isinstance(scenario, Scenario):
         return lambda sets: scenario_from_dict(scenario.raw, scenario.source or None, list(sets),
                                                aircraft_dict=scenario.aircraft_raw)
-    return lambda sets: load_scenario(scenario, list(sets))
+    # the file read once (``load_scenario``'s steps: its path resolved, then its table read);
+    # every variant starts from a copy of that table (``scenario_from_dict`` copies it)
+    path = resolve_scenario_path(scenario)
+    raw = read_toml(path)
+    return lambda sets: scenario_from_dict(raw, path, list(sets))
 
 
 def make_variants(scenario_path: str | Path | Scenario, params: Sequence[str], factors: Sequence[float],
@@ -492,18 +497,20 @@ class _VariantRecorder:
         self._last: np.ndarray | None = None
         self._last_raw: tuple[np.ndarray, Any] | None = None   # (row, mask) of a last row not yet tabled
 
-    def add_rows(self, rows: np.ndarray, failed_mask, metric_cols: np.ndarray | None = None) -> None:
-        """``rows``: one kernel call's record rows. ``metric_cols``: with no files written, their
-        metrics' columns when every value of ``rows`` is below ``FINITE_TABLE_BOUND``
-        (``_launch_metric_columns``), so that no telemetry row would be dropped as non-finite."""
-        if metric_cols is not None:
-            assert not self.files and metric_cols.shape == (rows.shape[0], len(self.metric_names))
-            # only the metrics' columns (the same values); the last row is tabled only if asked
-            # for (last_row)
-            self._metric_parts.append(np.array(metric_cols))
-            self._last_raw = (rows[-1:].copy(), np.array(failed_mask, copy=True))
-            return
+    def add_rows(self, rows: np.ndarray, failed_mask) -> None:
+        """``rows``: one kernel call's record rows."""
         self.add_table(telemetry.table(rows, self.sim.strut_names, failed_mask, self.elev))
+
+    def add_metric_rows(self, metric_cols: np.ndarray, last_row: np.ndarray, failed_mask: np.ndarray) -> None:
+        """With no files written: ``add_rows`` of one kernel call's rows as only their metrics'
+        columns ``metric_cols`` (``_launch_metric_columns``: the same values), for rows whose every
+        value is below ``FINITE_TABLE_BOUND`` (so no telemetry row would be dropped as
+        non-finite). ``last_row`` is the call's last record row (1 x width) and ``failed_mask``
+        its failures; they are tabled only if asked for (``last_row``). The arrays are kept, not
+        copied: the caller gives arrays that nothing writes to afterwards."""
+        assert not self.files and metric_cols.shape[1] == len(self.metric_names)
+        self._metric_parts.append(metric_cols)
+        self._last_raw = (last_row, failed_mask)
 
     def add_table(self, tab: np.ndarray) -> None:
         """``add_rows`` of rows already turned into telemetry rows (``telemetry.table``)."""
@@ -594,15 +601,17 @@ def _rows_below(rec, which, first, last, bound):
     ``rec[k, first[q]:last[q]]`` lies strictly between -``bound`` and ``bound`` (a NaN does
     not). One pass over those rows only (numpy's max and min of the whole buffer took two)."""
     out = np.ones(which.size, dtype=np.bool_)
+    nc = rec.shape[2]
     for q in range(which.size):
         k = which[q]
         for r in range(first[q], last[q]):
-            for c in range(rec.shape[2]):
+            # a row's values without a branch each (the loop vectorises), the row then tested
+            bad = False
+            for c in range(nc):
                 v = rec[k, r, c]
-                if not (v < bound and v > -bound):
-                    out[q] = False
-                    break
-            if not out[q]:
+                bad |= not (v < bound and v > -bound)
+            if bad:
+                out[q] = False
                 break
     return out
 
@@ -655,6 +664,7 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     ev_x = np.zeros((n, EVENT_BUFFER, X.shape[1]))
     ev_full = np.array([EVENT_BUFFER if s.runway.flooded else 0 for s in sims], dtype=np.int64)
     n_ev = ev_full.copy()
+    ev_full_at = ev_full.tolist()
     n_chunks = -(-int(total.max()) // chunk)
     relaunches = 0
     # each variant's failure mask. Batch variants have no failures nor thresholds (the module
@@ -685,22 +695,29 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
             # every launched variant's rows at once: the runway edges, and the metrics' columns
             launched = np.flatnonzero(n_steps)
             first, last = n_rec0[launched], out[launched, 2]
-            near_now = _near_edge(rec, launched, first, last, X, interval_s)
+            near_now = _near_edge(rec, launched, first, last, X, interval_s).tolist()
             if not files:
                 cols, small = _launch_metric_columns(rec, launched, first, last, sims[0].strut_names,
                                                      recorders[0].metric_names)
-            for q, k in enumerate(launched):
+                small = small.tolist()
+                # each variant's last row of this launch, in one copy (the buffer is reused)
+                last_rows = rec[launched, np.maximum(last - 1, 0)]
+            # Python ints, read once: cheaper than numpy scalars in the loop
+            outs, firsts, n_evs = out[launched].tolist(), first.tolist(), n_ev[launched].tolist()
+            for q, k in enumerate(launched.tolist()):
                 s = sims[k]
-                for e in range(ev_full[k], n_ev[k]):   # the events the kernel stepped past, in order
+                for e in range(ev_full_at[k], n_evs[q]):   # the events the kernel stepped past, in order
                     s.replay_contact_event(ev_step[k, e], ev_x[k, e], ev_flags[k, e])
-                done, reason, nrec = (int(x) for x in out[k])
+                done, reason, nrec = outs[q]
                 if near_now[q]:
                     near[k] = True   # run again on the simulation path, below
                     continue
-                if nrec > n_rec0[k]:   # this call's rows, with the mask from before its stop
-                    a = int(n_rec0[k])
-                    mc = cols[q, a:nrec] if not files and small[q] else None
-                    recorders[k].add_rows(rec[k, a:nrec], masks[k], mc)
+                a = firsts[q]
+                if nrec > a:   # this call's rows, with the mask from before its stop
+                    if not files and small[q]:
+                        recorders[k].add_metric_rows(cols[q, a:nrec], last_rows[q:q + 1], masks[k])
+                    else:
+                        recorders[k].add_rows(rec[k, a:nrec], masks[k])
                 n_rec0[k] = nrec
                 s.step += done
                 if reason != ix.STOP_DONE:
