@@ -30,8 +30,8 @@ from sim_core.physics import layout as ix
 from sim_core.physics.aero import aero_angles
 from sim_core.physics.atmosphere import isa_density
 from sim_core.physics.gear import struts_forces
-from sim_core.physics.kernel import (STRUCT_SKIP_M, airframe_forces, body_kinematics, eval_one,
-                                     eval_one_stage, extended_params, point_extent, record_width, run_aircraft,
+from sim_core.physics.kernel import (STRUCT_SKIP_M, airframe_forces, body_kinematics, eval_one_at,
+                                     eval_one_stage_at, extended_params, point_extent, record_width, run_aircraft,
                                      struct_bound)
 from sim_core.physics.structure import structure_point
 
@@ -96,7 +96,9 @@ def _points(XS, B, P, pmax, n, every_point):
 def _deriv(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
     acc = 0.0
     for it in range(n):
-        eval_one(XS[it & (NSTATE - 1)], 1.0, B, S, P, U, pmax, dX, dS, dG, flags)
+        eval_one_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
+                    U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
+                    flags.ctypes.data, S.shape[0], P.shape[0])
         acc += dX[ix.U, 0] + dX[ix.R, 0]
     return acc
 
@@ -105,7 +107,9 @@ def _deriv(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
 def _deriv_stage(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
     acc = 0.0
     for it in range(n):
-        eval_one_stage(XS[it & (NSTATE - 1)], 1.0, B, S, P, U, pmax, dX, dS, dG, flags)
+        eval_one_stage_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
+                          U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
+                          flags.ctypes.data, S.shape[0], P.shape[0])
         acc += dX[ix.U, 0] + dX[ix.R, 0]
     return acc
 

@@ -231,3 +231,30 @@ def test_an_aircraft_of_five_struts_is_the_same_in_a_block_and_alone(diag):
             assert _same_bits(dS[:, :, k], dS1), f"lane {k} ({state[0]}): strut diagnostics"
             assert _same_bits(dG[:, k], dG1), f"lane {k} ({state[0]}): global diagnostics"
             assert flags[:, k].tolist() == flags1.tolist(), f"lane {k} ({state[0]}): contact flags"
+
+
+def test_the_single_derivative_refuses_arrays_it_would_misread():
+    """``kernel.eval_one`` hands its arrays on by address (``eval_one_at`` rebuilds their
+    shapes): an array of another shape, or one that is not C-contiguous, is refused with an
+    AssertionError instead of being read as other memory."""
+    _name, x, t, B, S, P, U = _states()[0]
+    ns, npts = S.shape[0], P.shape[0]
+    Bl, Sl = kernel.extended_params(B, S)
+    Pl = np.ascontiguousarray(P).reshape((npts, 3, 1))
+    pmax = np.zeros((6, 1))
+    kernel.point_extent(Pl, pmax, 0)
+
+    def call(X=None, dS=None):
+        dx = np.zeros((x.size, 1))
+        dS = np.zeros((ns, ix.N_STRUT_DIAG, 1)) if dS is None else dS
+        kernel.eval_one(x.reshape((-1, 1)).copy() if X is None else X, t, Bl, Sl, Pl, U.reshape((-1, 1)).copy(),
+                        pmax, dx, dS, np.zeros((ix.N_GLOBAL_DIAG, 1)), np.zeros((ns + npts, 1), dtype=np.int64))
+        return dx
+
+    assert _same_bits(call()[:, 0], _single(_states()[0])[0])   # the right arrays: the derivative
+    with pytest.raises(AssertionError):
+        call(dS=np.zeros((ns, ix.N_STRUT_DIAG - 1, 1)))
+    wide = np.zeros((x.size, 2))
+    wide[:, 0] = x
+    with pytest.raises(AssertionError):
+        call(X=wide[:, :1])   # the right shape, but every other value of the memory

@@ -39,6 +39,8 @@ and one exponential from the other (``aero.aero_angles``). These change the last
 results (within 1e-9 of each quantity's scale: ``tests/test_golden_tolerance.py``); both paths
 make the same rewrites, so a batch lane still gives the single aircraft's bytes. RK4's stages
 2-4 use ``eval_one_stage``, which skips the diagnostics nobody reads (the same derivative).
+The step passes the derivative its arrays by address (``eval_one_at``, tenth round): a call with
+ten arrays as arguments cost more than a tenth of the step.
 
 The hot functions are compiled with ``_nrt=False`` (no reference counting: nothing in them
 allocates) and the physics helpers are inlined into them: numba's reference counting of array
@@ -53,8 +55,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
-from numba.np.arrayobj import reshape_unchecked
+from numba import njit, prange, types
+from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array, reshape_unchecked
 
 from . import layout as ix
 from .aero import aero_angles, aero_coeffs
@@ -291,33 +294,108 @@ def eval_lane(X, k, t, B, S, P, U, pmax, dX, dS, dG, flags, diag):
 
 @njit(**_NORC)
 def eval_one(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
-    """``eval_lane`` of one aircraft (K = 1: the arrays are re-viewed with that as a compile-time
-    constant, which makes their indexing cheaper), with its diagnostics."""
-    X, B, S, P, U, pmax, dX, dS, dG, flags = _one_views(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_)
-    return eval_lane(X, 0, t, B, S, P, U, pmax, dX, dS, dG, flags, True)
+    """``eval_lane`` of one aircraft, with its diagnostics: its arrays (C-contiguous, aircraft
+    last with K = 1, as ``run_aircraft`` lays them out) passed as addresses (``eval_one_at``)."""
+    _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_)
+    return eval_one_at(X_.ctypes.data, t, B_.ctypes.data, S_.ctypes.data, P_.ctypes.data, U_.ctypes.data,
+                       pmax_.ctypes.data, dX_.ctypes.data, dS_.ctypes.data, dG_.ctypes.data, flags_.ctypes.data,
+                       S_.shape[0], P_.shape[0])
 
 
 @njit(**_NORC)
 def eval_one_stage(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
     """``eval_one`` without the diagnostics (RK4's stages 2-4): the same ``dX``."""
-    X, B, S, P, U, pmax, dX, dS, dG, flags = _one_views(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_)
-    return eval_lane(X, 0, t, B, S, P, U, pmax, dX, dS, dG, flags, False)
+    _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_)
+    return eval_one_stage_at(X_.ctypes.data, t, B_.ctypes.data, S_.ctypes.data, P_.ctypes.data,
+                             U_.ctypes.data, pmax_.ctypes.data, dX_.ctypes.data, dS_.ctypes.data,
+                             dG_.ctypes.data, flags_.ctypes.data, S_.shape[0], P_.shape[0])
 
 
 @njit(**_LANE)
-def _one_views(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
-    """One aircraft's arrays re-viewed with K = 1 as a compile-time constant."""
-    X = reshape_unchecked(X_, (X_.shape[0], 1), (8, 8))
-    B = reshape_unchecked(B_, (B_.shape[0], 1), (8, 8))
-    S = reshape_unchecked(S_, (S_.shape[0], S_.shape[1], 1), (S_.shape[1] * 8, 8, 8))
-    P = reshape_unchecked(P_, (P_.shape[0], 3, 1), (24, 8, 8))
-    U = reshape_unchecked(U_, (U_.shape[0], 1), (8, 8))
-    pmax = reshape_unchecked(pmax_, (6, 1), (8, 8))
-    dX = reshape_unchecked(dX_, (dX_.shape[0], 1), (8, 8))
-    dS = reshape_unchecked(dS_, (dS_.shape[0], dS_.shape[1], 1), (dS_.shape[1] * 8, 8, 8))
-    dG = reshape_unchecked(dG_, (dG_.shape[0], 1), (8, 8))
-    flags = reshape_unchecked(flags_, (flags_.shape[0], 1), (8, 8))
-    return X, B, S, P, U, pmax, dX, dS, dG, flags
+def _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
+    """The arrays ``_one_at`` will rebuild from their addresses have those shapes and are
+    C-contiguous (else ``AssertionError``: a view of other memory would be read)."""
+    ns, npts = S_.shape[0], P_.shape[0]
+    nx = ix.N_BODY_STATES + ix.STRUT_STATES * ns
+    assert (X_.shape == (nx, 1) and B_.shape == (ix.N_BODY_EXT, 1) and S_.shape == (ns, ix.N_STRUT_EXT, 1)
+            and P_.shape == (npts, 3, 1) and U_.shape == (ix.N_INPUTS, 1) and pmax_.shape == (6, 1)
+            and dX_.shape == (nx, 1) and dS_.shape == (ns, ix.N_STRUT_DIAG, 1)
+            and dG_.shape == (ix.N_GLOBAL_DIAG, 1) and flags_.shape == (ns + npts, 1)), "eval_one: array shapes"
+    assert (_is_c(X_) and _is_c(B_) and _is_c(S_) and _is_c(P_) and _is_c(U_) and _is_c(pmax_) and _is_c(dX_)
+            and _is_c(dS_) and _is_c(dG_) and _is_c(flags_)), "eval_one: arrays must be C-contiguous"
+
+
+@njit(**_LANE)
+def _is_c(a):
+    """Whether ``a`` is C-contiguous, as numpy decides it (a dimension of length 1 may have any
+    stride); ``a.flags`` would need reference counting."""
+    expect = a.itemsize
+    for i in range(a.ndim - 1, -1, -1):
+        if a.shape[i] != 1 and a.strides[i] != expect:
+            return False
+        expect *= a.shape[i]
+    return True
+
+
+# The single aircraft's derivative is a call (inlined into ``_run_lane``, its code grew and the
+# step got slower). Ten arrays as arguments cost about 95 words pushed on each call (numba passes
+# an array as its meminfo, parent, size, item size, data, shape and strides); the arrays'
+# addresses and the two counts that give every shape cost 13 (issue 17, tenth round). The
+# shapes are rebuilt inside (``_f64_view``), all but the strut and point counts compile-time
+# constants.
+@njit(**_NORC)
+def eval_one_at(x, t, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts):
+    """``eval_one`` of arrays given by address (``ns`` struts, ``npts`` structure points)."""
+    X, B, S, P, U, Pm, dX, dS, dG, F = _one_at(x, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts)
+    return eval_lane(X, 0, t, B, S, P, U, Pm, dX, dS, dG, F, True)
+
+
+@njit(**_NORC)
+def eval_one_stage_at(x, t, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts):
+    """``eval_one_stage`` of arrays given by address."""
+    X, B, S, P, U, Pm, dX, dS, dG, F = _one_at(x, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts)
+    return eval_lane(X, 0, t, B, S, P, U, Pm, dX, dS, dG, F, False)
+
+
+@njit(**_LANE)
+def _one_at(x, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts):
+    """One aircraft's arrays (K = 1) from their addresses and the strut and point counts."""
+    nx = ix.N_BODY_STATES + ix.STRUT_STATES * ns
+    return (_f64_view(x, (nx, 1)), _f64_view(b, (ix.N_BODY_EXT, 1)), _f64_view(s, (ns, ix.N_STRUT_EXT, 1)),
+            _f64_view(p, (npts, 3, 1)), _f64_view(u, (ix.N_INPUTS, 1)), _f64_view(pmax, (6, 1)),
+            _f64_view(dx, (nx, 1)), _f64_view(ds, (ns, ix.N_STRUT_DIAG, 1)), _f64_view(dg, (ix.N_GLOBAL_DIAG, 1)),
+            _i64_view(flags, (ns + npts, 1)))
+
+
+def _make_view(dtype):
+    """An intrinsic ``view(address, shape)``: the C-contiguous array of ``dtype`` and ``shape``
+    (a tuple of integers, literal ones constant in the code) at ``address``, without a meminfo
+    (nothing to count references of: the caller keeps the memory alive)."""
+    @intrinsic
+    def view(typingctx, addr, shape):
+        if not isinstance(addr, types.Integer) or not isinstance(shape, types.BaseTuple):
+            return None
+        nd = len(shape)
+        arrty = types.Array(dtype, nd, "C")
+
+        def codegen(context, builder, sig, args):
+            intp = context.get_value_type(types.intp)
+            ptr = builder.inttoptr(args[0], context.get_value_type(types.CPointer(dtype)))
+            dims = [context.cast(builder, builder.extract_value(args[1], i), shape[i], types.intp)
+                    for i in range(nd)]
+            item = context.get_abi_sizeof(context.get_data_type(dtype))
+            strides = [intp(item)] * nd
+            for i in range(nd - 2, -1, -1):
+                strides[i] = builder.mul(strides[i + 1], dims[i + 1])
+            ary = context.make_array(arrty)(context, builder)
+            populate_array(ary, data=ptr, shape=dims, strides=strides, itemsize=intp(item), meminfo=None)
+            return ary._getvalue()
+        return arrty(addr, shape), codegen
+    return view
+
+
+_f64_view = _make_view(types.float64)
+_i64_view = _make_view(types.int64)
 
 
 @njit(**_LANE)
@@ -472,11 +550,22 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     n_rec = n_rec0
     half = 0.5 * dt
     point_extent(P, pmax, 0)
+    # the derivative's arrays by address (``eval_one_at``): each C-contiguous, of the shapes
+    # ``_one_at`` rebuilds
+    npts = P.shape[0]
+    assert (B.shape[0] == ix.N_BODY_EXT and S.shape[1] == ix.N_STRUT_EXT and U.shape[0] == ix.N_INPUTS
+            and nx == ix.N_BODY_STATES + ix.STRUT_STATES * ns and nf == ns + npts
+            and dS.shape[1] == ix.N_STRUT_DIAG and dG.shape[0] == ix.N_GLOBAL_DIAG)
+    a_x, a_b, a_s, a_p, a_u, a_pmax = (X.ctypes.data, B.ctypes.data, S.ctypes.data, P.ctypes.data,
+                                       U.ctypes.data, pmax.ctypes.data)
+    a_k1, a_k2, a_k3, a_k4, a_xt = k1.ctypes.data, k2.ctypes.data, k3.ctypes.data, k4.ctypes.data, xt.ctypes.data
+    a_ds, a_ds_tmp, a_dg, a_dg_tmp = dS.ctypes.data, dS_tmp.ctypes.data, dG.ctypes.data, dG_tmp.ctypes.data
+    a_flags, a_flags_tmp = flags.ctypes.data, flags_tmp.ctypes.data
     to_edge_check = edge_every
     for i in range(n_steps):
         step = step0 + i
         t = step * dt
-        threshold = eval_one(X, t, B, S, P, U, pmax, k1, dS, dG, flags)
+        threshold = eval_one_at(a_x, t, a_b, a_s, a_p, a_u, a_pmax, a_k1, a_ds, a_dg, a_flags, ns, npts)
         if threshold:
             return i, ix.STOP_THRESHOLD, n_rec
         for j in range(nf):
@@ -493,13 +582,13 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
         for j in range(nx):
             x_prev[j, 0] = X[j, 0]
             xt[j, 0] = X[j, 0] + half * k1[j, 0]
-        eval_one_stage(xt, t + half, B, S, P, U, pmax, k2, dS_tmp, dG_tmp, flags_tmp)
+        eval_one_stage_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k2, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns, npts)
         for j in range(nx):
             xt[j, 0] = X[j, 0] + half * k2[j, 0]
-        eval_one_stage(xt, t + half, B, S, P, U, pmax, k3, dS_tmp, dG_tmp, flags_tmp)
+        eval_one_stage_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k3, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns, npts)
         for j in range(nx):
             xt[j, 0] = X[j, 0] + dt * k3[j, 0]
-        eval_one_stage(xt, t + dt, B, S, P, U, pmax, k4, dS_tmp, dG_tmp, flags_tmp)
+        eval_one_stage_at(a_xt, t + dt, a_b, a_s, a_p, a_u, a_pmax, a_k4, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns, npts)
         total = 0.0
         for j in range(nx):
             X[j, 0] += dt / 6.0 * (k1[j, 0] + 2.0 * k2[j, 0] + 2.0 * k3[j, 0] + k4[j, 0])
