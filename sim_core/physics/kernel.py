@@ -327,8 +327,10 @@ def _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
 
 @njit(**_LANE)
 def _is_c(a):
-    """Whether ``a`` is C-contiguous, as numpy decides it (a dimension of length 1 may have any
-    stride); ``a.flags`` would need reference counting."""
+    """Whether ``a`` is C-contiguous, as numpy decides it (an empty array is; a dimension of
+    length 1 may have any stride); ``a.flags`` would need reference counting."""
+    if a.size == 0:
+        return True
     expect = a.itemsize
     for i in range(a.ndim - 1, -1, -1):
         if a.shape[i] != 1 and a.strides[i] != expect:
