@@ -55,6 +55,10 @@ def browser():
     import os
     if not os.path.exists(CHROMIUM):
         pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    # the stepping kernel compiled (or loaded from the cache) before any page opens: on a fresh
+    # install its compilation takes minutes, which the pages' timeouts are not meant to wait for
+    # (the first browser test runs first in a fresh CI run)
+    Simulation(load_scenario(SCENARIOS / "rest.toml")).advance(1)
     from playwright.sync_api import sync_playwright
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
