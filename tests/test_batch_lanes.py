@@ -251,7 +251,9 @@ def test_the_single_derivative_refuses_arrays_it_would_misread():
                         pmax, dx, dS, np.zeros((ix.N_GLOBAL_DIAG, 1)), np.zeros((ns + npts, 1), dtype=np.int64))
         return dx
 
-    assert _same_bits(call()[:, 0], _single(_states()[0])[0])   # the right arrays: the derivative
+    # the right arrays go through (``_single`` takes the same eval_one, so this checks the call, not
+    # the derivative: the block comparisons above check that)
+    assert _same_bits(call()[:, 0], _single(_states()[0])[0])
     with pytest.raises(AssertionError):
         call(dS=np.zeros((ns, ix.N_STRUT_DIAG - 1, 1)))
     wide = np.zeros((x.size, 2))
