@@ -1,7 +1,7 @@
 """Per-part profile of the single-aircraft RK4 step (used by ``bench_physics.py``; not a test).
 
 Each part of the derivative is timed on its own in a compiled loop over 64 consecutive states of
-a half-thrust ground roll (so nothing is loop-invariant), the same calls ``eval_lane`` makes;
+a half-thrust ground roll (so nothing is loop-invariant), the same calls ``eval_lane_at`` makes;
 the whole derivative and the whole step (``run_aircraft``, with and without recording at the
 record rate) are timed the same way, and the rest follows by difference:
 
@@ -29,9 +29,9 @@ from numba import njit
 from sim_core.physics import layout as ix
 from sim_core.physics.aero import aero_angles
 from sim_core.physics.atmosphere import isa_density
-from sim_core.physics.gear import struts_forces
-from sim_core.physics.kernel import (STRUCT_SKIP_M, airframe_forces, body_kinematics, eval_one_at,
-                                     eval_one_stage_at, extended_params, point_extent, record_width, run_aircraft,
+from sim_core.physics.gear import struts_forces_at
+from sim_core.physics.kernel import (STRUCT_SKIP_M, airframe_forces, body_kinematics, eval_lane_at,
+                                     extended_params, point_extent, record_width, run_aircraft,
                                      struct_bound)
 from sim_core.physics.structure import structure_point
 
@@ -68,9 +68,10 @@ def _gear(XS, B, S, U, dX, dS, n):
     for it in range(n):
         X = XS[it & (NSTATE - 1)]
         r = body_kinematics(X, B, 0)
-        # as eval_lane does: the struts part by part (turning angle, oleo, runway, forces)
-        f = struts_forces(X, 0, 1.0, B, S, U, dX, dS, r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8],
-                          r[12], X[ix.GEAR, 0] >= 0.999, B[ix.B_RWY_ON, 0] > 0.5, True)
+        # as eval_lane_at does: the struts part by part (turning angle, oleo, runway, forces)
+        f = struts_forces_at(X.ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, U.ctypes.data, dX.ctypes.data,
+                             dS.ctypes.data, S.shape[0], r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8],
+                             r[12], X[ix.GEAR, 0] >= 0.999, B[ix.B_RWY_ON, 0] > 0.5, True)
         acc += f[0] + f[2] + f[4]
         acc += r[0]
     return acc
@@ -96,9 +97,9 @@ def _points(XS, B, P, pmax, n, every_point):
 def _deriv(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
     acc = 0.0
     for it in range(n):
-        eval_one_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
-                    U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
-                    flags.ctypes.data, S.shape[0], P.shape[0])
+        eval_lane_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
+                     U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
+                     flags.ctypes.data, S.shape[0], P.shape[0], True)
         acc += dX[ix.U, 0] + dX[ix.R, 0]
     return acc
 
@@ -107,9 +108,9 @@ def _deriv(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
 def _deriv_stage(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
     acc = 0.0
     for it in range(n):
-        eval_one_stage_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
-                          U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
-                          flags.ctypes.data, S.shape[0], P.shape[0])
+        eval_lane_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
+                     U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
+                     flags.ctypes.data, S.shape[0], P.shape[0], False)
         acc += dX[ix.U, 0] + dX[ix.R, 0]
     return acc
 

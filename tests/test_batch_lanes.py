@@ -190,7 +190,7 @@ def test_a_narrow_block_computes_its_own_lanes_and_touches_no_other(diag):
 def _five_strut_states():
     """(name, x, t, B, S, P, U) of an aircraft of five struts (the bizjet with a second nose wheel
     and a second pair of mains beside its own), rolling and at rest, and with the first extra
-    strut's brake jammed: ``gear.struts_forces`` runs such an aircraft in chunks of STRUT_CHUNK
+    strut's brake jammed: ``gear.struts_forces_at`` runs such an aircraft in chunks of STRUT_CHUNK
     struts (four, then one), where the tricycle's three struts are unrolled."""
     from sim_core.config import read_toml
     from sim_core.scenario import scenario_from_dict
@@ -217,7 +217,7 @@ def _five_strut_states():
 
 @pytest.mark.parametrize("diag", [True, False], ids=["first stage", "later stages"])
 def test_an_aircraft_of_five_struts_is_the_same_in_a_block_and_alone(diag):
-    """Any number of struts other than three takes ``gear.struts_forces``' chunked loop in the
+    """Any number of struts other than three takes ``gear.struts_forces_at``' chunked loop in the
     single-aircraft derivative; it too gives every lane of a block (``strut_core`` strut after
     strut) the bits of the aircraft alone."""
     states = _five_strut_states()
@@ -234,7 +234,7 @@ def test_an_aircraft_of_five_struts_is_the_same_in_a_block_and_alone(diag):
 
 
 def test_the_single_derivative_refuses_arrays_it_would_misread():
-    """``kernel.eval_one`` hands its arrays on by address (``eval_one_at`` rebuilds their
+    """``kernel.eval_one`` hands its arrays on by address (``eval_lane_at`` rebuilds their
     shapes): an array of another shape, or one that is not C-contiguous, is refused with an
     AssertionError instead of being read as other memory."""
     _name, x, t, B, S, P, U = _states()[0]

@@ -45,12 +45,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
-from numba.np.arrayobj import populate_array
+from numba import njit
 
 from . import layout as ix
+from .views import f64_view, stack_array
 
 # Below this SDL_z (strut pointing more than ~87 deg away from straight down) the strut cannot touch.
 MIN_SDL_Z = 0.05
@@ -63,6 +61,7 @@ MIN_SDL_Z = 0.05
 # transcendental functions are kept out of ``strut_core`` (``strut_turn``) so that its loop
 # over lanes has no calls and vectorises.
 _LANE = dict(cache=True, nogil=True, error_model="numpy", _nrt=False, inline="always")
+_NORC = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 
 @njit(**_LANE)
@@ -494,42 +493,28 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
 # --- all the struts of one aircraft, part by part (issue 17) ------------------------------------
 # Each strut is a long chain of dependent operations (a division, two square roots, the
 # friction's limits, the stops); one strut after the other, the processor runs little of the next
-# chain while it waits on the last. ``struts_forces`` therefore runs every strut's
+# chain while it waits on the last. ``struts_forces_at`` therefore runs every strut's
 # ``strut_contact`` first, then every strut's ``strut_force``, so that the chains of neighbouring
 # struts overlap:
 #
-# - a tricycle's three struts (``_struts3``) unrolled, with constant strut indices: the values
+# - a tricycle's three struts (``_struts3_at``) unrolled, with constant strut indices: the values
 #   between the two parts stay in registers, and the compiler schedules the three struts' code
 #   together (tenth round: the single-aircraft step 0.90 of the chunked loop's, docs/speed.md);
-# - any other number of struts (``_struts_chunked``) in chunks of up to STRUT_CHUNK struts, the
-#   values between the two parts waiting in a small array on the stack (``_stack_array``: no
-#   allocation).
+# - any other number of struts (``_struts_chunked_at``) in chunks of up to STRUT_CHUNK struts,
+#   the values between the two parts waiting in a small array on the stack
+#   (``views.stack_array``: no allocation).
+#
+# Both are compiled functions of their own, called with the arrays' addresses, not inlined into
+# the derivative: numba inlines by copying the callee's IR block by block, each block with a copy
+# of the callee's whole scope, so the cost of inlining grows with the square of the callee's
+# size (numba issue 8989). With the three struts unrolled and inlined, the derivative took
+# 7-8 minutes to compile, twice (with and without its diagnostics); as calls, about a minute.
 #
 # The operations, and the order of the sums, are those of ``strut_core`` strut after strut, so
 # the results are the same to the bit (tests/test_batch_lanes.py compares both with the batch's
 # ``strut_core``).
 STRUT_CHUNK = 4
 N_CARRY = 30   # strut_contact's 27 values, psi, f_imp, f_pn
-
-
-@intrinsic
-def _stack_array(typingctx, rows, cols):
-    """A C-contiguous float64 array of ``rows`` x ``cols`` (constants) on the stack of the
-    function it is inlined into, uninitialised, without a meminfo (no allocation, nothing to
-    count references of)."""
-    if not (isinstance(rows, types.IntegerLiteral) and isinstance(cols, types.IntegerLiteral)):
-        return None
-    nr, nc = rows.literal_value, cols.literal_value
-    arrty = types.Array(types.float64, 2, "C")
-
-    def codegen(context, builder, sig, args):
-        data = cgutils.alloca_once(builder, context.get_value_type(types.float64), size=nr * nc)
-        ary = context.make_array(arrty)(context, builder)
-        intp = context.get_value_type(types.intp)
-        populate_array(ary, data=data, shape=[intp(nr), intp(nc)], strides=[intp(nc * 8), intp(8)],
-                       itemsize=intp(8), meminfo=None)
-        return ary._getvalue()
-    return arrty(rows, cols), codegen
 
 
 @njit(**_LANE)
@@ -577,17 +562,27 @@ def _get(W, j):
 
 
 @njit(**_LANE)
-def struts_forces(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy,
-                  diag):
-    """Every strut of lane ``k`` as ``strut_turn``, ``oleo_pneumatic``, ``strut_runway`` (if
-    ``rwy``) and ``strut_core`` strut after strut would do them (the same derivatives, diagnostics
-    and sums), part by part (the comment above). Returns the struts' force and moment on the
-    airframe summed in strut order (Fx, Fy, Fz, Mx, My, Mz)."""
-    if S.shape[0] == 3:
-        return _struts3(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed,
-                        rwy, diag)
-    return _struts_chunked(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed,
+def struts_forces_at(x, t, b, s, u, dx, ds, ns, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy,
+                     diag):
+    """Every strut of one aircraft (K = 1, its arrays by address, ``ns`` struts: the
+    derivative's X, B, S, U, dX and dS) as ``strut_turn``, ``oleo_pneumatic``, ``strut_runway``
+    (if ``rwy``) and ``strut_core`` strut after strut would do them (the same derivatives,
+    diagnostics and sums), part by part (the comment above). Returns the struts' force and
+    moment on the airframe summed in strut order (Fx, Fy, Fz, Mx, My, Mz). ``diag`` must be a
+    compile-time constant (literal ``True`` or ``False``)."""
+    if ns == 3:
+        return _struts3_at(x, t, b, s, u, dx, ds, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed,
                            rwy, diag)
+    return _struts_chunked_at(x, t, b, s, u, dx, ds, ns, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs,
+                              deployed, rwy, diag)
+
+
+@njit(**_LANE)
+def _gear_views(x, b, s, u, dx, ds, ns):
+    """The arrays ``struts_forces_at`` is given by address (C-contiguous, aircraft last, K = 1)."""
+    nx = ix.N_BODY_STATES + ix.STRUT_STATES * ns
+    return (f64_view(x, (nx, 1)), f64_view(b, (ix.N_BODY_EXT, 1)), f64_view(s, (ns, ix.N_STRUT_EXT, 1)),
+            f64_view(u, (ix.N_INPUTS, 1)), f64_view(dx, (nx, 1)), f64_view(ds, (ns, ix.N_STRUT_DIAG, 1)))
 
 
 @njit(**_LANE)
@@ -606,9 +601,11 @@ def _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21
     return c, psi, f_imp, f_pn
 
 
-@njit(**_LANE)
-def _struts3(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy, diag):
-    """``struts_forces`` of exactly three struts, unrolled."""
+@njit(**_NORC)
+def _struts3_at(x, t, b, s, u, dx, ds, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy, diag):
+    """``struts_forces_at`` of exactly three struts, unrolled."""
+    X, B, S, U, dX, dS = _gear_views(x, b, s, u, dx, ds, 3)
+    k = 0
     c0, psi0, fi0, fp0 = _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs,
                                      deployed, rwy, diag, 0)
     c1, psi1, fi1, fp1 = _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs,
@@ -628,12 +625,13 @@ def _struts3(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R
             ((0.0 + a4) + b4) + d4, ((0.0 + a5) + b5) + d5)
 
 
-@njit(**_LANE)
-def _struts_chunked(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy,
-                    diag):
-    """``struts_forces`` of any number of struts, in chunks of STRUT_CHUNK struts."""
-    ns = S.shape[0]
-    W = _stack_array(STRUT_CHUNK, N_CARRY)
+@njit(**_NORC)
+def _struts_chunked_at(x, t, b, s, u, dx, ds, ns, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed,
+                       rwy, diag):
+    """``struts_forces_at`` of any number of struts, in chunks of STRUT_CHUNK struts."""
+    X, B, S, U, dX, dS = _gear_views(x, b, s, u, dx, ds, ns)
+    k = 0
+    W = stack_array(STRUT_CHUNK, N_CARRY)
     gfx = 0.0
     gfy = 0.0
     gfz = 0.0

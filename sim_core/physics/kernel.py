@@ -1,6 +1,6 @@
 """The compiled hot path: the pure derivative, the RK4 step and the stepping loops.
 
-``eval_lane`` is the derivative ``dx = f(x, t, params, inputs)`` of MODEL.md [2.11-2.16]: it sums
+``eval_lane_at`` is the derivative ``dx = f(x, t, params, inputs)`` of MODEL.md [2.11-2.16]: it sums
 aerodynamics, thrust, gravity, the struts and the structure contacts, and has no side effects
 other than writing its outputs (the derivative, diagnostics and contact flags) into the arrays it
 is given. Each RK4 step integrates one fixed step with classical RK4 and then applies the
@@ -39,7 +39,7 @@ and one exponential from the other (``aero.aero_angles``). These change the last
 results (within 1e-9 of each quantity's scale: ``tests/test_golden_tolerance.py``); both paths
 make the same rewrites, so a batch lane still gives the single aircraft's bytes. RK4's stages
 2-4 use ``eval_one_stage``, which skips the diagnostics nobody reads (the same derivative).
-The step passes the derivative its arrays by address (``eval_one_at``, tenth round): a call with
+The step passes the derivative its arrays by address (``eval_lane_at``, tenth round): a call with
 ten arrays as arguments cost more than a tenth of the step.
 
 The hot functions are compiled with ``_nrt=False`` (no reference counting: nothing in them
@@ -55,16 +55,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange, types
-from numba.extending import intrinsic
-from numba.np.arrayobj import populate_array, reshape_unchecked
+from numba import njit, prange
+from numba.np.arrayobj import reshape_unchecked
 
 from . import layout as ix
 from .aero import aero_angles, aero_coeffs
 from .atmosphere import isa_density
-from .gear import fold_cos, oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces
+from .gear import fold_cos, oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces_at
 from .rotations import dcm_values
 from .structure import structure_point
+from .views import f64_view, i64_view
 
 _LANE = dict(cache=True, nogil=True, error_model="numpy", _nrt=False, inline="always")
 _NORC = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
@@ -222,16 +222,27 @@ def global_diagnostics(dX, dG, k, gfx, gfy, gfz, gmx, gmy, gmz, n_touch, thrust,
     dG[ix.G_AZ, k] = dX[ix.W, k]
 
 
-@njit(**_LANE)
-def eval_lane(X, k, t, B, S, P, U, pmax, dX, dS, dG, flags, diag):
-    """The derivative of lane ``k``. Fills ``dX[:, k]``, the strut diagnostics ``dS[:, :, k]``,
-    the global diagnostics ``dG[:, k]`` and the contact ``flags[:, k]`` (weight on wheels per
-    strut, then touching per structure point). Returns True if a pilot-caused threshold force is
-    exceeded. With ``diag`` False (a constant: RK4's later stages, whose diagnostics nobody
-    reads) only ``dX`` is filled (and ``dS``'s weight on wheels) and the result is False; the
-    derivative is the same."""
-    ns = S.shape[0]
-    npts = P.shape[0]
+# The single aircraft's derivative is a function of its own (inlined into ``_run_lane``, its code
+# grew and the step got slower), called with its arrays' addresses: ten arrays as arguments cost
+# about 95 words pushed on each call (``views``), the addresses and the two counts that give
+# every shape 13 (issue 17, tenth round). It is not built by inlining a derivative function into
+# two wrappers (with and without the diagnostics): numba's inlining copies the callee block by
+# block, each block with the callee's whole scope, and for a function this size that took
+# minutes (``gear``'s note above ``STRUT_CHUNK``). ``diag`` is a literal argument instead, so
+# numba compiles the body once for each value, the branches of the other pruned.
+@njit(**_NORC)
+def eval_lane_at(x_at, t, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at, dg_at, flags_at, ns, npts, diag):
+    """The derivative of one aircraft (its arrays by address, C-contiguous, aircraft last with
+    K = 1, as ``run_aircraft`` lays them out; ``ns`` struts, ``npts`` structure points). Fills
+    ``dX``, the strut diagnostics ``dS``, the global diagnostics ``dG`` and the contact
+    ``flags`` (weight on wheels per strut, then touching per structure point). Returns True if a
+    pilot-caused threshold force is exceeded. With ``diag`` False (RK4's later stages, whose
+    diagnostics nobody reads) only ``dX`` is filled (and ``dS``'s weight on wheels) and the
+    result is False; the derivative is the same. ``diag`` must be a compile-time constant (a
+    literal ``True`` or ``False`` in the caller: from Python, call ``eval_one``)."""
+    X, B, S, P, U, pmax, dX, dS, dG, flags = _one_at(x_at, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at,
+                                                   dg_at, flags_at, ns, npts)
+    k = 0
     (R00, R01, R02, R10, R11, R12, R20, R21, R22, ven, vee, ved, gs, ua, va, wa,
      h) = body_kinematics(X, B, k)
     rho = isa_density(h)
@@ -246,10 +257,10 @@ def eval_lane(X, k, t, B, S, P, U, pmax, dX, dS, dG, flags, diag):
     any_wow = False
     threshold = False
     rwy = B[ix.B_RWY_ON, k] > 0.5   # a runway condition other than dry (docs/runway.md)
-    # the struts part by part, a few at a time (``gear.struts_forces``: the same operations as
+    # the struts part by part, a few at a time (``gear.struts_forces_at``: the same operations as
     # ``strut_core`` strut after strut, so that their long dependent chains overlap)
-    gfx, gfy, gfz, gmx, gmy, gmz = struts_forces(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20,
-                                                 R21, R22, gs, deployed, rwy, diag)
+    gfx, gfy, gfz, gmx, gmy, gmz = struts_forces_at(x_at, t, b_at, s_at, u_at, dx_at, ds_at, ns, R00, R01, R02,
+                                                    R10, R11, R12, R20, R21, R22, gs, deployed, rwy, diag)
     for i in range(ns):
         if S[i, ix.SP_ATTACHED, k] > 0.5:
             mass += S[i, ix.SP_M2, k]
@@ -294,35 +305,37 @@ def eval_lane(X, k, t, B, S, P, U, pmax, dX, dS, dG, flags, diag):
 
 @njit(**_NORC)
 def eval_one(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
-    """``eval_lane`` of one aircraft, with its diagnostics: its arrays (C-contiguous, aircraft
-    last with K = 1, as ``run_aircraft`` lays them out) passed as addresses (``eval_one_at``)."""
+    """``eval_lane_at`` of one aircraft's arrays, with its diagnostics (for callers outside the
+    stepping loop: ``diagnostics``, tests, benchmarks)."""
     _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_)
-    return eval_one_at(X_.ctypes.data, t, B_.ctypes.data, S_.ctypes.data, P_.ctypes.data, U_.ctypes.data,
-                       pmax_.ctypes.data, dX_.ctypes.data, dS_.ctypes.data, dG_.ctypes.data, flags_.ctypes.data,
-                       S_.shape[0], P_.shape[0])
+    return eval_lane_at(X_.ctypes.data, t, B_.ctypes.data, S_.ctypes.data, P_.ctypes.data, U_.ctypes.data,
+                        pmax_.ctypes.data, dX_.ctypes.data, dS_.ctypes.data, dG_.ctypes.data, flags_.ctypes.data,
+                        S_.shape[0], P_.shape[0], True)
 
 
 @njit(**_NORC)
 def eval_one_stage(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
     """``eval_one`` without the diagnostics (RK4's stages 2-4): the same ``dX``."""
     _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_)
-    return eval_one_stage_at(X_.ctypes.data, t, B_.ctypes.data, S_.ctypes.data, P_.ctypes.data,
-                             U_.ctypes.data, pmax_.ctypes.data, dX_.ctypes.data, dS_.ctypes.data,
-                             dG_.ctypes.data, flags_.ctypes.data, S_.shape[0], P_.shape[0])
+    return eval_lane_at(X_.ctypes.data, t, B_.ctypes.data, S_.ctypes.data, P_.ctypes.data, U_.ctypes.data,
+                        pmax_.ctypes.data, dX_.ctypes.data, dS_.ctypes.data, dG_.ctypes.data, flags_.ctypes.data,
+                        S_.shape[0], P_.shape[0], False)
 
 
 @njit(**_LANE)
 def _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
-    """The arrays ``_one_at`` will rebuild from their addresses have those shapes and are
-    C-contiguous (else ``AssertionError``: a view of other memory would be read)."""
+    """The arrays ``eval_lane_at`` will rebuild from their addresses (``_one_at``) have those
+    shapes and are C-contiguous (else ``AssertionError``: a view of other memory would be
+    read)."""
     ns, npts = S_.shape[0], P_.shape[0]
     nx = ix.N_BODY_STATES + ix.STRUT_STATES * ns
     assert (X_.shape == (nx, 1) and B_.shape == (ix.N_BODY_EXT, 1) and S_.shape == (ns, ix.N_STRUT_EXT, 1)
             and P_.shape == (npts, 3, 1) and U_.shape == (ix.N_INPUTS, 1) and pmax_.shape == (6, 1)
             and dX_.shape == (nx, 1) and dS_.shape == (ns, ix.N_STRUT_DIAG, 1)
-            and dG_.shape == (ix.N_GLOBAL_DIAG, 1) and flags_.shape == (ns + npts, 1)), "eval_one: array shapes"
+            and dG_.shape == (ix.N_GLOBAL_DIAG, 1) and flags_.shape == (ns + npts, 1)), \
+        "the derivative's arrays: shapes"
     assert (_is_c(X_) and _is_c(B_) and _is_c(S_) and _is_c(P_) and _is_c(U_) and _is_c(pmax_) and _is_c(dX_)
-            and _is_c(dS_) and _is_c(dG_) and _is_c(flags_)), "eval_one: arrays must be C-contiguous"
+            and _is_c(dS_) and _is_c(dG_) and _is_c(flags_)), "the derivative's arrays must be C-contiguous"
 
 
 @njit(**_LANE)
@@ -339,65 +352,16 @@ def _is_c(a):
     return True
 
 
-# The single aircraft's derivative is a call (inlined into ``_run_lane``, its code grew and the
-# step got slower). Ten arrays as arguments cost about 95 words pushed on each call (numba passes
-# an array as its meminfo, parent, size, item size, data, shape and strides); the arrays'
-# addresses and the two counts that give every shape cost 13 (issue 17, tenth round). The
-# shapes are rebuilt inside (``_f64_view``), all but the strut and point counts compile-time
-# constants.
-@njit(**_NORC)
-def eval_one_at(x, t, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts):
-    """``eval_one`` of arrays given by address (``ns`` struts, ``npts`` structure points)."""
-    X, B, S, P, U, Pm, dX, dS, dG, F = _one_at(x, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts)
-    return eval_lane(X, 0, t, B, S, P, U, Pm, dX, dS, dG, F, True)
-
-
-@njit(**_NORC)
-def eval_one_stage_at(x, t, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts):
-    """``eval_one_stage`` of arrays given by address."""
-    X, B, S, P, U, Pm, dX, dS, dG, F = _one_at(x, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts)
-    return eval_lane(X, 0, t, B, S, P, U, Pm, dX, dS, dG, F, False)
-
-
 @njit(**_LANE)
 def _one_at(x, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts):
     """One aircraft's arrays (K = 1) from their addresses and the strut and point counts."""
     nx = ix.N_BODY_STATES + ix.STRUT_STATES * ns
-    return (_f64_view(x, (nx, 1)), _f64_view(b, (ix.N_BODY_EXT, 1)), _f64_view(s, (ns, ix.N_STRUT_EXT, 1)),
-            _f64_view(p, (npts, 3, 1)), _f64_view(u, (ix.N_INPUTS, 1)), _f64_view(pmax, (6, 1)),
-            _f64_view(dx, (nx, 1)), _f64_view(ds, (ns, ix.N_STRUT_DIAG, 1)), _f64_view(dg, (ix.N_GLOBAL_DIAG, 1)),
-            _i64_view(flags, (ns + npts, 1)))
+    return (f64_view(x, (nx, 1)), f64_view(b, (ix.N_BODY_EXT, 1)), f64_view(s, (ns, ix.N_STRUT_EXT, 1)),
+            f64_view(p, (npts, 3, 1)), f64_view(u, (ix.N_INPUTS, 1)), f64_view(pmax, (6, 1)),
+            f64_view(dx, (nx, 1)), f64_view(ds, (ns, ix.N_STRUT_DIAG, 1)), f64_view(dg, (ix.N_GLOBAL_DIAG, 1)),
+            i64_view(flags, (ns + npts, 1)))
 
 
-def _make_view(dtype):
-    """An intrinsic ``view(address, shape)``: the C-contiguous array of ``dtype`` and ``shape``
-    (a tuple of integers, literal ones constant in the code) at ``address``, without a meminfo
-    (nothing to count references of: the caller keeps the memory alive)."""
-    @intrinsic
-    def view(typingctx, addr, shape):
-        if not isinstance(addr, types.Integer) or not isinstance(shape, types.BaseTuple):
-            return None
-        nd = len(shape)
-        arrty = types.Array(dtype, nd, "C")
-
-        def codegen(context, builder, sig, args):
-            intp = context.get_value_type(types.intp)
-            ptr = builder.inttoptr(args[0], context.get_value_type(types.CPointer(dtype)))
-            dims = [context.cast(builder, builder.extract_value(args[1], i), shape[i], types.intp)
-                    for i in range(nd)]
-            item = context.get_abi_sizeof(context.get_data_type(dtype))
-            strides = [intp(item)] * nd
-            for i in range(nd - 2, -1, -1):
-                strides[i] = builder.mul(strides[i + 1], dims[i + 1])
-            ary = context.make_array(arrty)(context, builder)
-            populate_array(ary, data=ptr, shape=dims, strides=strides, itemsize=intp(item), meminfo=None)
-            return ary._getvalue()
-        return arrty(addr, shape), codegen
-    return view
-
-
-_f64_view = _make_view(types.float64)
-_i64_view = _make_view(types.int64)
 
 
 @njit(**_LANE)
@@ -540,7 +504,7 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     nx = X.shape[0]
     ns = S.shape[0]
     nf = flags.shape[0]
-    # K = 1 as a compile-time constant (cheaper indexing), as in ``eval_one``
+    # K = 1 as a compile-time constant (cheaper indexing), as in ``eval_lane_at``
     X = reshape_unchecked(X, (nx, 1), (8, 8))
     k1 = reshape_unchecked(k1, (nx, 1), (8, 8))
     k2 = reshape_unchecked(k2, (nx, 1), (8, 8))
@@ -552,12 +516,13 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     n_rec = n_rec0
     half = 0.5 * dt
     point_extent(P, pmax, 0)
-    # the derivative's arrays by address (``eval_one_at``): each C-contiguous, of the shapes
+    # the derivative's arrays by address (``eval_lane_at``): each C-contiguous, of the shapes
     # ``_one_at`` rebuilds
     npts = P.shape[0]
-    assert (B.shape[0] == ix.N_BODY_EXT and S.shape[1] == ix.N_STRUT_EXT and U.shape[0] == ix.N_INPUTS
-            and nx == ix.N_BODY_STATES + ix.STRUT_STATES * ns and nf == ns + npts
-            and dS.shape[1] == ix.N_STRUT_DIAG and dG.shape[0] == ix.N_GLOBAL_DIAG)
+    _check_one(X, B, S, P, U, pmax, k1, dS, dG, flags)
+    _check_one(xt, B, S, P, U, pmax, k2, dS_tmp, dG_tmp, flags_tmp)
+    _check_one(x_prev, B, S, P, U, pmax, k3, dS_tmp, dG_tmp, flags_tmp)
+    _check_one(x_prev, B, S, P, U, pmax, k4, dS_tmp, dG_tmp, flags_tmp)
     a_x, a_b, a_s, a_p, a_u, a_pmax = (X.ctypes.data, B.ctypes.data, S.ctypes.data, P.ctypes.data,
                                        U.ctypes.data, pmax.ctypes.data)
     a_k1, a_k2, a_k3, a_k4, a_xt = k1.ctypes.data, k2.ctypes.data, k3.ctypes.data, k4.ctypes.data, xt.ctypes.data
@@ -567,7 +532,7 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     for i in range(n_steps):
         step = step0 + i
         t = step * dt
-        threshold = eval_one_at(a_x, t, a_b, a_s, a_p, a_u, a_pmax, a_k1, a_ds, a_dg, a_flags, ns, npts)
+        threshold = eval_lane_at(a_x, t, a_b, a_s, a_p, a_u, a_pmax, a_k1, a_ds, a_dg, a_flags, ns, npts, True)
         if threshold:
             return i, ix.STOP_THRESHOLD, n_rec
         for j in range(nf):
@@ -584,13 +549,16 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
         for j in range(nx):
             x_prev[j, 0] = X[j, 0]
             xt[j, 0] = X[j, 0] + half * k1[j, 0]
-        eval_one_stage_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k2, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns, npts)
+        eval_lane_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k2, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
+                     npts, False)
         for j in range(nx):
             xt[j, 0] = X[j, 0] + half * k2[j, 0]
-        eval_one_stage_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k3, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns, npts)
+        eval_lane_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k3, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
+                     npts, False)
         for j in range(nx):
             xt[j, 0] = X[j, 0] + dt * k3[j, 0]
-        eval_one_stage_at(a_xt, t + dt, a_b, a_s, a_p, a_u, a_pmax, a_k4, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns, npts)
+        eval_lane_at(a_xt, t + dt, a_b, a_s, a_p, a_u, a_pmax, a_k4, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
+                     npts, False)
         total = 0.0
         for j in range(nx):
             X[j, 0] += dt / 6.0 * (k1[j, 0] + 2.0 * k2[j, 0] + 2.0 * k3[j, 0] + k4[j, 0])
@@ -676,7 +644,7 @@ N_W = 48
 
 @njit(**_NORC)
 def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m):
-    """``eval_lane`` for the first ``m`` lanes of a block (arrays of ``BATCH_BLOCK`` lanes; ``m``
+    """``eval_lane_at`` for the first ``m`` lanes of a block (arrays of ``BATCH_BLOCK`` lanes; ``m``
     at most that, best a multiple of the vector width) at times ``T + toff``, part by part: one
     loop over the lanes per part (the arithmetic ones vectorise), intermediate values in ``W``;
     the same operations in the same order per lane. ``thr[k]``: 1 if a threshold is
@@ -694,7 +662,7 @@ def eval_block_stage(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_,
 
 @njit(**_LANE)
 def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, diag):
-    """The body of ``eval_block`` (``diag``: a constant, as in ``eval_lane``)."""
+    """The body of ``eval_block`` (``diag``: a constant, as in ``eval_lane_at``)."""
     # the same arrays with the lane count as a compile-time constant (see BATCH_BLOCK)
     X = reshape_unchecked(X_, (X_.shape[0], _BLK), (_BLK * 8, 8))
     B = reshape_unchecked(B_, (B_.shape[0], _BLK), (_BLK * 8, 8))
