@@ -508,7 +508,9 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
 # the derivative: numba inlines by copying the callee's IR block by block, each block with a copy
 # of the callee's whole scope, so the cost of inlining grows with the square of the callee's
 # size (numba issue 8989). With the three struts unrolled and inlined, the derivative took
-# 7-8 minutes to compile, twice (with and without its diagnostics); as calls, about a minute.
+# 7-8 minutes to compile, twice (with and without its diagnostics); with the struts as calls,
+# 36-45 s each, the struts' functions included (docs/speed.md, eleventh round). The call costs
+# the step about 2 %.
 #
 # The operations, and the order of the sums, are those of ``strut_core`` strut after strut, so
 # the results are the same to the bit (tests/test_batch_lanes.py compares both with the batch's
