@@ -13,9 +13,9 @@ inlining):
 - ``batch``: the same plus ``kernel.run_batch`` on eight aircraft (the block kernel of sweeps and
   Monte Carlo studies).
 
-Tenth round of issue 17 (docs/speed.md): with the tricycle's three struts unrolled and inlined
-into the derivative, ``single`` took 902 s and 3.8 GB here; the struts as functions of their
-own, about 93 s and 0.47 GB. The machine is shared and its speed varies: compare stages of one
+Issue 17 (docs/speed.md): after its tenth round (the tricycle's three struts unrolled, inlined
+into the derivative) ``single`` took 902 s and 3.8 GB here; after the eleventh (the struts and
+the derivative compiled functions of their own) 93-124 s and 0.46 GB. The machine is shared and its speed varies: compare stages of one
 run, or the two trees in turn (``--tree``), not figures from different days.
 
     python bench/compile_time.py [--stages single,batch] [--repeats 1] [--tree DIR ...]
