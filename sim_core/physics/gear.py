@@ -580,8 +580,10 @@ def struts_forces_at(x, t, b, s, u, dx, ds, ns, R00, R01, R02, R10, R11, R12, R2
 
 
 @njit(**_LANE)
-def _gear_views(x, b, s, u, dx, ds, ns):
-    """The arrays ``struts_forces_at`` is given by address (C-contiguous, aircraft last, K = 1)."""
+def lane_views(x, b, s, u, dx, ds, ns):
+    """One aircraft's X, B, S, U, dX and dS (C-contiguous, aircraft last, K = 1, ``ns`` struts)
+    from their addresses: the arrays ``struts_forces_at`` is given (and, with its own,
+    ``kernel.eval_lane_at``)."""
     nx = ix.N_BODY_STATES + ix.STRUT_STATES * ns
     return (f64_view(x, (nx, 1)), f64_view(b, (ix.N_BODY_EXT, 1)), f64_view(s, (ns, ix.N_STRUT_EXT, 1)),
             f64_view(u, (ix.N_INPUTS, 1)), f64_view(dx, (nx, 1)), f64_view(ds, (ns, ix.N_STRUT_DIAG, 1)))
@@ -606,7 +608,7 @@ def _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21
 @njit(**_NORC)
 def _struts3_at(x, t, b, s, u, dx, ds, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed, rwy, diag):
     """``struts_forces_at`` of exactly three struts, unrolled."""
-    X, B, S, U, dX, dS = _gear_views(x, b, s, u, dx, ds, 3)
+    X, B, S, U, dX, dS = lane_views(x, b, s, u, dx, ds, 3)
     k = 0
     c0, psi0, fi0, fp0 = _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs,
                                      deployed, rwy, diag, 0)
@@ -631,7 +633,7 @@ def _struts3_at(x, t, b, s, u, dx, ds, R00, R01, R02, R10, R11, R12, R20, R21, R
 def _struts_chunked_at(x, t, b, s, u, dx, ds, ns, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed,
                        rwy, diag):
     """``struts_forces_at`` of any number of struts, in chunks of STRUT_CHUNK struts."""
-    X, B, S, U, dX, dS = _gear_views(x, b, s, u, dx, ds, ns)
+    X, B, S, U, dX, dS = lane_views(x, b, s, u, dx, ds, ns)
     k = 0
     W = stack_array(STRUT_CHUNK, N_CARRY)
     gfx = 0.0

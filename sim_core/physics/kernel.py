@@ -38,7 +38,8 @@ derivative multiplies where it divided; the aerodynamics take sin and cos of alp
 and one exponential from the other (``aero.aero_angles``). These change the last bits of the
 results (within 1e-9 of each quantity's scale: ``tests/test_golden_tolerance.py``); both paths
 make the same rewrites, so a batch lane still gives the single aircraft's bytes. RK4's stages
-2-4 use ``eval_one_stage``, which skips the diagnostics nobody reads (the same derivative).
+2-4 call the derivative without the diagnostics nobody reads (``diag`` False: the same
+derivative).
 The step passes the derivative its arrays by address (``eval_lane_at``, tenth round): a call with
 ten arrays as arguments cost more than a tenth of the step.
 
@@ -61,7 +62,7 @@ from numba.np.arrayobj import reshape_unchecked
 from . import layout as ix
 from .aero import aero_angles, aero_coeffs
 from .atmosphere import isa_density
-from .gear import fold_cos, oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces_at
+from .gear import fold_cos, lane_views, oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces_at
 from .rotations import dcm_values
 from .structure import structure_point
 from .views import f64_view, i64_view
@@ -222,10 +223,10 @@ def global_diagnostics(dX, dG, k, gfx, gfy, gfz, gmx, gmy, gmz, n_touch, thrust,
     dG[ix.G_AZ, k] = dX[ix.W, k]
 
 
-# The single aircraft's derivative is a function of its own (inlined into ``_run_lane``, its code
-# grew and the step got slower), called with its arrays' addresses: ten arrays as arguments cost
-# about 95 words pushed on each call (``views``), the addresses and the two counts that give
-# every shape 13 (issue 17, tenth round). It is not built by inlining a derivative function into
+# The single aircraft's derivative is a function of its own, not inlined into ``_run_lane``
+# (tried: the step's code grew and it got slower), called with its arrays' addresses: ten arrays
+# as arguments cost about 95 words pushed on each call (``views``), the addresses and the two
+# counts that give every shape 13 (issue 17, tenth round). It is not built by inlining a derivative function into
 # two wrappers (with and without the diagnostics): numba's inlining copies the callee block by
 # block, each block with the callee's whole scope, and for a function this size that took
 # minutes (``gear``'s note above ``STRUT_CHUNK``). ``diag`` is a literal argument instead, so
@@ -307,19 +308,22 @@ def eval_lane_at(x_at, t, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at, dg_at, 
 def eval_one(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
     """``eval_lane_at`` of one aircraft's arrays, with its diagnostics (for callers outside the
     stepping loop: ``diagnostics``, tests, benchmarks)."""
-    _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_)
-    return eval_lane_at(X_.ctypes.data, t, B_.ctypes.data, S_.ctypes.data, P_.ctypes.data, U_.ctypes.data,
-                        pmax_.ctypes.data, dX_.ctypes.data, dS_.ctypes.data, dG_.ctypes.data, flags_.ctypes.data,
-                        S_.shape[0], P_.shape[0], True)
+    return _eval_arrays(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, True)
 
 
 @njit(**_NORC)
 def eval_one_stage(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
     """``eval_one`` without the diagnostics (RK4's stages 2-4): the same ``dX``."""
+    return _eval_arrays(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, False)
+
+
+@njit(**_LANE)
+def _eval_arrays(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, diag):
+    """``eval_lane_at`` of the arrays, checked (``diag`` a literal, as there)."""
     _check_one(X_, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_)
     return eval_lane_at(X_.ctypes.data, t, B_.ctypes.data, S_.ctypes.data, P_.ctypes.data, U_.ctypes.data,
                         pmax_.ctypes.data, dX_.ctypes.data, dS_.ctypes.data, dG_.ctypes.data, flags_.ctypes.data,
-                        S_.shape[0], P_.shape[0], False)
+                        S_.shape[0], P_.shape[0], diag)
 
 
 @njit(**_LANE)
@@ -355,13 +359,9 @@ def _is_c(a):
 @njit(**_LANE)
 def _one_at(x, b, s, p, u, pmax, dx, ds, dg, flags, ns, npts):
     """One aircraft's arrays (K = 1) from their addresses and the strut and point counts."""
-    nx = ix.N_BODY_STATES + ix.STRUT_STATES * ns
-    return (f64_view(x, (nx, 1)), f64_view(b, (ix.N_BODY_EXT, 1)), f64_view(s, (ns, ix.N_STRUT_EXT, 1)),
-            f64_view(p, (npts, 3, 1)), f64_view(u, (ix.N_INPUTS, 1)), f64_view(pmax, (6, 1)),
-            f64_view(dx, (nx, 1)), f64_view(ds, (ns, ix.N_STRUT_DIAG, 1)), f64_view(dg, (ix.N_GLOBAL_DIAG, 1)),
-            i64_view(flags, (ns + npts, 1)))
-
-
+    X, B, S, U, dX, dS = lane_views(x, b, s, u, dx, ds, ns)
+    return (X, B, S, f64_view(p, (npts, 3, 1)), U, f64_view(pmax, (6, 1)), dX, dS,
+            f64_view(dg, (ix.N_GLOBAL_DIAG, 1)), i64_view(flags, (ns + npts, 1)))
 
 
 @njit(**_LANE)
@@ -521,8 +521,8 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     npts = P.shape[0]
     _check_one(X, B, S, P, U, pmax, k1, dS, dG, flags)
     _check_one(xt, B, S, P, U, pmax, k2, dS_tmp, dG_tmp, flags_tmp)
-    _check_one(x_prev, B, S, P, U, pmax, k3, dS_tmp, dG_tmp, flags_tmp)
-    _check_one(x_prev, B, S, P, U, pmax, k4, dS_tmp, dG_tmp, flags_tmp)
+    _check_one(xt, B, S, P, U, pmax, k3, dS_tmp, dG_tmp, flags_tmp)
+    _check_one(xt, B, S, P, U, pmax, k4, dS_tmp, dG_tmp, flags_tmp)
     a_x, a_b, a_s, a_p, a_u, a_pmax = (X.ctypes.data, B.ctypes.data, S.ctypes.data, P.ctypes.data,
                                        U.ctypes.data, pmax.ctypes.data)
     a_k1, a_k2, a_k3, a_k4, a_xt = k1.ctypes.data, k2.ctypes.data, k3.ctypes.data, k4.ctypes.data, xt.ctypes.data
