@@ -11,6 +11,9 @@ numba creates the folder when it first writes a kernel there.
   invalidates a cached function only when its own file changes, not when a jitted function it
   calls in another module does; keying the folder on all the physics sources makes a stale
   kernel impossible (a change anywhere in the physics starts a new folder).
+- Where glibc's vector maths is not available, the kernels call libm instead
+  (``sim_core/physics/mvec.py``), and the key says so (``-libm``): compiled code that calls the
+  library is never loaded where it is missing.
 - Several processes (the sweep's Dask workers, a station and a runner) may share the folder:
   numba writes each file under a unique temporary name and renames it into place, and nothing
   here writes at all.
@@ -61,10 +64,16 @@ def can_create(path: Path) -> bool:
     return p.is_dir() and os.access(p, os.W_OK | os.X_OK)
 
 
+def backend_suffix() -> str:
+    """"" with glibc's vector maths, "-libm" without it (``physics.mvec.BACKEND``)."""
+    from .physics import mvec
+    return "" if mvec.BACKEND == "libmvec" else "-" + mvec.BACKEND
+
+
 def cache_dir() -> Path | None:
     """The folder for this version of the physics, or None if it cannot be written."""
     try:
-        path = user_cache_root() / physics_key()
+        path = user_cache_root() / (physics_key() + backend_suffix())
     except (OSError, RuntimeError):   # no home folder, unreadable sources
         return None
     return path if can_create(path) else None

@@ -26,8 +26,10 @@ vectorises those loops (4 lanes per AVX2 instruction here). Only aircraft with s
 a lane, and a block whose lanes have mostly stopped (events) hands the last few to the
 one-aircraft loop, so idle lanes cost little. ``plan_batch`` decides which aircraft run in
 blocks and which alone, and shares them out so that the cores finish together. The transcendental functions (``atan2``, ``asin``,
-``exp``, ``sin``, ``cos``, ``pow``) sit in loops of their own (``aero_angles``, ``isa_density``,
-``strut_turn``), so the arithmetic loops have no calls. Both paths call the same physics
+``exp``, ``sin``, ``cos``, ``pow``) sit in loops of their own (``block_angles``, ``strut_turn``,
+``oleo_pneumatic``), so the arithmetic loops have no calls; the flow angles' ``atan2``, ``asin``
+and ``exp`` come from glibc's vector maths, four lanes a call in the batch and one value a call
+in the single aircraft, with the same bits either way (``mvec.py``, twelfth round). Both paths call the same physics
 functions in the same order with the same operations, and nothing is compiled with fastmath, so
 a lane of the batch gives the bytes of the single aircraft (``tests/test_sweep.py``).
 
@@ -60,9 +62,10 @@ from numba import njit, prange
 from numba.np.arrayobj import reshape_unchecked
 
 from . import layout as ix
-from .aero import aero_angles, aero_coeffs
+from .aero import aero_angles, aero_coeffs, angle_inputs, angles_finish, blend_input
 from .atmosphere import isa_density
 from .gear import fold_cos, lane_views, oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces_at
+from .mvec import asin_1, asin_4, atan2_1, atan2_4, exp_1, exp_4
 from .rotations import dcm_values
 from .structure import structure_point
 from .views import f64_view, i64_view
@@ -639,7 +642,8 @@ W_G = 31                                          # 6: gear force and moment
 W_MASS, W_THRUST, W_PSI, W_CPSI, W_SPSI, W_FIMP, W_NTOUCH, W_WOW, W_SKIP = 37, 38, 39, 40, 41, 42, 43, 44, 45
 W_FPN = 46                                        # oleo-pneumatic strut force (gear.oleo_pneumatic)
 W_FOLD = 47                                       # a retracted wheel's fold (gear.fold_cos)
-N_W = 48
+W_SB, W_XE = 48, 49                               # the inputs of asin (beta) and exp (e1)
+N_W = 50
 
 
 @njit(**_NORC)
@@ -683,10 +687,7 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
         (W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k], W[8, k], W[W_VEN, k],
          W[W_VEE, k], W[W_VED, k], W[W_GS, k], W[W_UA, k], W[W_VA, k], W[W_WA, k],
          W[W_H, k]) = body_kinematics(X, B, k)
-    for k in range(m):   # the transcendental functions
-        W[W_RHO, k] = isa_density(W[W_H, k])
-        (W[W_V, k], W[W_ALPHA, k], W[W_BETA, k], W[W_E1, k], W[W_E2, k], W[W_SA, k],
-         W[W_CA, k]) = aero_angles(B, k, W[W_UA, k], W[W_VA, k], W[W_WA, k])
+    block_angles(W, B, m)
     for k in range(m):
         (W[W_F, k], W[W_F + 1, k], W[W_F + 2, k], W[W_F + 3, k], W[W_F + 4, k], W[W_F + 5, k],
          W[W_THRUST, k]) = airframe_forces(
@@ -769,6 +770,37 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
             global_diagnostics(dX, dG, k, W[W_G, k], W[W_G + 1, k], W[W_G + 2, k], W[W_G + 3, k],
                                W[W_G + 4, k], W[W_G + 5, k], W[W_NTOUCH, k], W[W_THRUST, k],
                                W[W_ALPHA, k], W[W_BETA, k], W[W_V, k], W[W_RHO, k])
+
+
+@njit(**_LANE)
+def block_angles(W, B, m):
+    """The density and ``aero_angles`` for the first ``m`` lanes of a block, from the work rows
+    ``W_H``, ``W_UA``, ``W_VA``, ``W_WA`` into ``W_RHO``, ``W_V`` .. ``W_CA``: aero_angles' parts
+    in its order, each a loop over the lanes, the transcendental functions four lanes per call of
+    glibc's vector maths (``mvec``: a lane's result does not depend on the others', so each lane
+    gets the single aircraft's bits). A lane whose V is below 1e-9 or that has no aerodynamics
+    gets the angles and exponentials computed anyway; ``angles_finish`` then chooses its values
+    as ``aero_angles`` does."""
+    for k in range(m):
+        W[W_RHO, k] = isa_density(W[W_H, k])
+        W[W_V, k], W[W_SB, k] = angle_inputs(W[W_UA, k], W[W_VA, k], W[W_WA, k])
+    m4 = m - m % 4
+    for k in range(0, m4, 4):
+        atan2_4(W, W_ALPHA, W_WA, W_UA, k)
+        asin_4(W, W_BETA, W_SB, k)
+    for k in range(m4, m):
+        W[W_ALPHA, k] = atan2_1(W[W_WA, k], W[W_UA, k])
+        W[W_BETA, k] = asin_1(W[W_SB, k])
+    for k in range(m):
+        W[W_XE, k] = blend_input(B, k, W[W_ALPHA, k])
+    for k in range(0, m4, 4):
+        exp_4(W, W_E1, W_XE, k)
+    for k in range(m4, m):
+        W[W_E1, k] = exp_1(W[W_XE, k])
+    for k in range(m):
+        (W[W_V, k], W[W_ALPHA, k], W[W_BETA, k], W[W_E1, k], W[W_E2, k], W[W_SA, k],
+         W[W_CA, k]) = angles_finish(B, k, W[W_UA, k], W[W_WA, k], W[W_V, k], W[W_ALPHA, k], W[W_BETA, k],
+                                     W[W_E1, k])
 
 
 @njit(**_NORC)
