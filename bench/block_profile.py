@@ -11,7 +11,8 @@ aircraft in one block, one thread). The parts are:
 - the density and the flow angles (``block_angles``: ``isa_density``, ``aero_angles``' parts, its
   atan2, asin and exp four lanes per call of glibc's vector maths);
 - airframe forces: coefficients, thrust, gravity (``airframe_forces``);
-- each strut's turning angle and oleo-pneumatic force (``strut_turn``, ``oleo_pneumatic``);
+- each strut's turning angle and oleo-pneumatic force (``block_strut_inputs``: ``strut_turn`` and
+  ``oleo_pneumatic`` where they need a transcendental function);
 - each strut's forces and state derivatives (``strut_core``), with and without diagnostics;
 - the structure points' bound (``struct_bound``; the points themselves are skipped on the roll);
 - the rigid body (``rigid_body``).
@@ -39,12 +40,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sim_core.physics import layout as ix  # noqa: E402
-from sim_core.physics.gear import oleo_pneumatic, strut_core, strut_turn  # noqa: E402
+from sim_core.physics.gear import strut_core  # noqa: E402
 from sim_core.physics.kernel import (BATCH_BLOCK, N_W, W_ALPHA, W_BETA, W_CA, W_CPSI, W_E1, W_E2, W_F,  # noqa: E402
                                      W_FIMP, W_FPN, W_GS, W_H, W_MASS, W_PSI, W_RHO, W_SA, W_SPSI, W_THRUST,
                                      W_UA, W_V, W_VA, W_VED, W_VEE, W_VEN, W_WA, W_G, W_SKIP, airframe_forces,
-                                     block_angles, body_kinematics, derive_params, eval_block, eval_block_stage,
-                                     point_extent, rigid_body, run_batch, struct_bound)
+                                     block_angles, block_strut_inputs, body_kinematics, derive_params, eval_block, eval_block_stage,
+                                     point_extent, project_body, project_strut, rigid_body, run_batch, struct_bound)
 from sim_core.scenario import load_scenario  # noqa: E402
 from sim_core.simulation import Simulation  # noqa: E402
 
@@ -94,15 +95,11 @@ def _airframe(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
 
 
 @njit(**_P)
-def _turn(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
+def _turn(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m, T):
     X, B, S, U, dX, dS, W = _views(X_, B_, S_, U_, dX_, dS_, W_)
     for _ in range(n):
         for i in range(S.shape[0]):
-            off = ix.N_BODY_STATES + ix.STRUT_STATES * i
-            for k in range(m):
-                W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k], W[W_FIMP, k] = strut_turn(
-                    S, i, k, U[ix.IN_STEERING, k], W[W_GS, k], 1.0)
-                W[W_FPN, k] = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
+            block_strut_inputs(X, B, S, U, W, T, 0.0, i, ix.N_BODY_STATES + ix.STRUT_STATES * i, m, False)
 
 
 @njit(**_P)
@@ -152,6 +149,32 @@ def _rigid(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
             rigid_body(X, B, U, k, dX, W[W_F, k], W[W_F + 1, k], W[W_F + 2, k], W[W_F + 3, k],
                        W[W_F + 4, k], W[W_F + 5, k], W[W_MASS, k], W[W_VEN, k], W[W_VEE, k], W[W_VED, k],
                        True)
+
+
+@njit(**_P)
+def _project(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
+    """The step's projections, as ``kernel._run_block`` makes them on every lane still going (on a
+    copy of the state in ``dX``, so that the state itself does not drift)."""
+    X, B, S, U, dX, dS, W = _views(X_, B_, S_, U_, dX_, dS_, W_)
+    for _ in range(n):
+        for j in range(X.shape[0]):
+            for k in range(m):
+                dX[j, k] = X[j, k]
+        for k in range(m):
+            project_body(dX, k)
+        for s in range(S.shape[0]):
+            for k in range(m):
+                project_strut(dX, k, S, s, B, dS)
+
+
+@njit(**_P)
+def _copy(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
+    """``_project``'s copy alone."""
+    X, B, S, U, dX, dS, W = _views(X_, B_, S_, U_, dX_, dS_, W_)
+    for _ in range(n):
+        for j in range(X.shape[0]):
+            for k in range(m):
+                dX[j, k] = X[j, k]
 
 
 @njit(**_P)
@@ -220,11 +243,13 @@ def profile(repeats: int = 9, n: int = 2000) -> dict[str, float]:
         "kin": lambda: _kin(*arrays, n, _BLK),
         "trans": lambda: _trans(*arrays, n, _BLK),
         "airframe": lambda: _airframe(*arrays, n, _BLK),
-        "turn": lambda: _turn(*arrays, n, _BLK),
+        "turn": lambda: _turn(*arrays, n, _BLK, T),
         "struts": lambda: _struts(*arrays, n, _BLK),
         "struts_stage": lambda: _struts_stage(*arrays, n, _BLK),
         "bound": lambda: _bound(*arrays, n, _BLK),
         "rigid": lambda: _rigid(*arrays, n, _BLK),
+        "project": lambda: _project(*arrays, n, _BLK),
+        "copy": lambda: _copy(*arrays, n, _BLK),
         "deriv": lambda: _deriv(X, T, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, n),
         "deriv_stage": lambda: _deriv_stage(X, T, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, n),
         "step": step,
@@ -267,6 +292,8 @@ def main(argv=None) -> int:
     derivs = m["deriv"] + 3 * m["deriv_stage"]
     print(f"  the whole RK4 step (run_batch, one block, one thread): {m['step']:7.1f}")
     print(f"    the same with every lane in the same state (as bench_physics.py's batch): {m['step_same']:7.1f}")
+    print(f"    of which the projections (project_body, project_strut on every strut): "
+          f"{m['project'] - m['copy']:7.1f}")
     print(f"    four derivatives {derivs:7.1f} ({100 * derivs / m['step']:4.1f} %), "
           f"bookkeeping (stages, events, peaks, projection) {m['step'] - derivs:7.1f}")
     return 0

@@ -72,9 +72,9 @@ def steering_angle(S, i, k, steering, gs, t):
 
 
 @njit(**_LANE)
-def steering_and_decay(S, i, k, steering, gs, t):
-    """(psi_T, the blowout decay exp(-(t - t0) / tau) or 0 before the blowout): the decay is
-    shared by the turning spike and the side-force impulse, so it is computed once."""
+def steering_psi(S, i, k, steering, gs):
+    """The pilot's part of the turning angle: the tiller faded with ground speed [2.38] (0 for a
+    strut without steering)."""
     psi = 0.0
     if S[i, ix.SP_STEER, k] > 0.5:
         v0, v1 = S[i, ix.SP_STEER_V0, k], S[i, ix.SP_STEER_V1, k]
@@ -85,6 +85,27 @@ def steering_and_decay(S, i, k, steering, gs, t):
         else:
             fade = 1.0 - (gs - v0) / (v1 - v0)
         psi = steering * S[i, ix.SP_STEER_MAX, k] * fade
+    return psi
+
+
+@njit(**_LANE)
+def turn_is_plain(S, i, k, t, psi_steer):
+    """Whether ``strut_turn`` and ``oleo_pneumatic`` of strut ``i`` need no transcendental
+    function at ``t``: no steering angle, no shimmy or blowout under way, a linear oleo. Their
+    values are then (psi_steer, 1, 0, 0) and 0, with no call: the batch kernel computes those for
+    every lane in one vectorised loop and calls the two functions only for the other lanes."""
+    return (psi_steer == 0.0
+            and not (S[i, ix.SP_SHIMMY_AMP, k] > 0.0 and t >= S[i, ix.SP_SHIMMY_T0, k])
+            and not ((S[i, ix.SP_SPIKE_AMP, k] != 0.0 or S[i, ix.SP_SIDE_FORCE, k] != 0.0)
+                     and t >= S[i, ix.SP_SPIKE_T0, k])
+            and S[i, ix.SP_OLEO, k] != ix.OLEO_PNEUMATIC)
+
+
+@njit(**_LANE)
+def steering_and_decay(S, i, k, steering, gs, t):
+    """(psi_T, the blowout decay exp(-(t - t0) / tau) or 0 before the blowout): the decay is
+    shared by the turning spike and the side-force impulse, so it is computed once."""
+    psi = steering_psi(S, i, k, steering, gs)
     if S[i, ix.SP_SHIMMY_AMP, k] > 0.0 and t >= S[i, ix.SP_SHIMMY_T0, k]:
         # a sine from the failure time on, so the wheel angle is continuous at onset
         psi += S[i, ix.SP_SHIMMY_AMP, k] * math.sin(S[i, ix.SP_SHIMMY_OMEGA, k] * (t - S[i, ix.SP_SHIMMY_T0, k]))

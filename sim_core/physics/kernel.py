@@ -64,7 +64,8 @@ from numba.np.arrayobj import reshape_unchecked
 from . import layout as ix
 from .aero import aero_angles, aero_coeffs, angle_inputs, angles_finish, blend_input
 from .atmosphere import isa_density
-from .gear import fold_cos, lane_views, oleo_pneumatic, strut_core, strut_runway, strut_turn, struts_forces_at
+from .gear import (fold_cos, lane_views, oleo_pneumatic, steering_psi, strut_core, strut_runway, strut_turn,
+                   struts_forces_at, turn_is_plain)
 from .mvec import asin_1, asin_4, atan2_1, atan2_4, exp_1, exp_4
 from .rotations import dcm_values
 from .structure import structure_point
@@ -643,7 +644,8 @@ W_MASS, W_THRUST, W_PSI, W_CPSI, W_SPSI, W_FIMP, W_NTOUCH, W_WOW, W_SKIP = 37, 3
 W_FPN = 46                                        # oleo-pneumatic strut force (gear.oleo_pneumatic)
 W_FOLD = 47                                       # a retracted wheel's fold (gear.fold_cos)
 W_SB, W_XE = 48, 49                               # the inputs of asin (beta) and exp (e1)
-N_W = 50
+W_PLAIN = 50                                      # 1: the strut's turn needs no call (gear.turn_is_plain)
+N_W = 51
 
 
 @njit(**_NORC)
@@ -700,14 +702,7 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
         thr[k] = 0
     for i in range(ns):
         off = ix.N_BODY_STATES + ix.STRUT_STATES * i
-        for k in range(m):   # the transcendental functions
-            W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k], W[W_FIMP, k] = strut_turn(
-                S, i, k, U[ix.IN_STEERING, k], W[W_GS, k], T[k] + toff)
-            W[W_FPN, k] = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
-            if diag:
-                W[W_FOLD, k] = fold_cos(S, i, k, X, X[ix.GEAR, k] >= 0.999)
-            if B[ix.B_RWY_ON, k] > 0.5:   # a runway condition other than dry (docs/runway.md)
-                strut_runway(X, B, S, i, k, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k])
+        block_strut_inputs(X, B, S, U, W, T, toff, i, off, m, diag)
         for k in range(m):
             sfx, sfy, sfz, smx, smy, smz = strut_core(
                 S, i, k, X, off, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k],
@@ -770,6 +765,34 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
             global_diagnostics(dX, dG, k, W[W_G, k], W[W_G + 1, k], W[W_G + 2, k], W[W_G + 3, k],
                                W[W_G + 4, k], W[W_G + 5, k], W[W_NTOUCH, k], W[W_THRUST, k],
                                W[W_ALPHA, k], W[W_BETA, k], W[W_V, k], W[W_RHO, k])
+
+
+@njit(**_LANE)
+def block_strut_inputs(X, B, S, U, W, T, toff, i, off, m, diag):
+    """What ``strut_core`` of strut ``i`` takes besides the state, for the first ``m`` lanes of a
+    block, into the work rows ``W_PSI`` .. ``W_FPN`` (and ``W_FOLD`` if ``diag``): the turning angle
+    and the oleo force, first where they need no transcendental function (``gear.turn_is_plain``:
+    no steering angle, shimmy or blowout, a linear oleo), in a loop that vectorises, then with
+    ``strut_turn`` and ``oleo_pneumatic`` for the other lanes; on a runway other than dry, the
+    friction in effect (``strut_runway``). The values are those of the single aircraft's
+    ``gear._contact_of``."""
+    for k in range(m):   # the turning angle and oleo force where they need no call (vectorises)
+        psi_s = steering_psi(S, i, k, U[ix.IN_STEERING, k], W[W_GS, k])
+        W[W_PSI, k] = psi_s
+        W[W_CPSI, k] = 1.0
+        W[W_SPSI, k] = 0.0
+        W[W_FIMP, k] = 0.0
+        W[W_FPN, k] = 0.0
+        W[W_PLAIN, k] = 1.0 if turn_is_plain(S, i, k, T[k] + toff, psi_s) else 0.0
+    for k in range(m):   # the transcendental functions, for the lanes that need them
+        if W[W_PLAIN, k] < 0.5:
+            W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k], W[W_FIMP, k] = strut_turn(
+                S, i, k, U[ix.IN_STEERING, k], W[W_GS, k], T[k] + toff)
+            W[W_FPN, k] = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
+        if diag:
+            W[W_FOLD, k] = fold_cos(S, i, k, X, X[ix.GEAR, k] >= 0.999)
+        if B[ix.B_RWY_ON, k] > 0.5:   # a runway condition other than dry (docs/runway.md)
+            strut_runway(X, B, S, i, k, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k])
 
 
 @njit(**_LANE)
