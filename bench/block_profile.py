@@ -13,7 +13,8 @@ aircraft in one block, one thread). The parts are:
 - airframe forces: coefficients, thrust, gravity (``airframe_forces``);
 - each strut's turning angle and oleo-pneumatic force (``block_strut_inputs``: ``strut_turn`` and
   ``oleo_pneumatic`` where they need a transcendental function);
-- each strut's forces and state derivatives (``strut_core``), with and without diagnostics;
+- each strut's forces and state derivatives (``block_strut_forces``: ``strut_core``), with and
+  without diagnostics;
 - the structure points' bound (``struct_bound``; the points themselves are skipped on the roll);
 - the rigid body (``rigid_body``).
 
@@ -40,11 +41,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sim_core.physics import layout as ix  # noqa: E402
-from sim_core.physics.gear import strut_core  # noqa: E402
 from sim_core.physics.kernel import (BATCH_BLOCK, N_W, W_ALPHA, W_BETA, W_CA, W_CPSI, W_E1, W_E2, W_F,  # noqa: E402
                                      W_FIMP, W_FPN, W_GS, W_H, W_MASS, W_PSI, W_RHO, W_SA, W_SPSI, W_THRUST,
-                                     W_UA, W_V, W_VA, W_VED, W_VEE, W_VEN, W_WA, W_G, W_SKIP, airframe_forces,
-                                     block_angles, block_strut_inputs, body_kinematics, derive_params, eval_block, eval_block_stage,
+                                     W_UA, W_V, W_VA, W_VED, W_VEE, W_VEN, W_WA, W_SKIP, airframe_forces,
+                                     block_angles, block_strut_forces, block_strut_inputs, body_kinematics, derive_params, eval_block, eval_block_stage,
                                      point_extent, project_body, project_strut, rigid_body, run_batch, struct_bound)
 from sim_core.scenario import load_scenario  # noqa: E402
 from sim_core.simulation import Simulation  # noqa: E402
@@ -114,22 +114,11 @@ def _struts_stage(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
 
 @njit(inline="always", **_P)
 def _struts_loop(X_, B_, S_, U_, dX_, dS_, W_, n, m, diag):
-    """As in ``kernel._eval_block``: ``diag`` a constant (its branches pruned)."""
+    """``diag`` a constant, as in ``kernel._eval_block`` (its branches pruned)."""
     X, B, S, U, dX, dS, W = _views(X_, B_, S_, U_, dX_, dS_, W_)
     for _ in range(n):
         for i in range(S.shape[0]):
-            off = ix.N_BODY_STATES + ix.STRUT_STATES * i
-            for k in range(m):
-                sfx, sfy, sfz, smx, smy, smz = strut_core(
-                    S, i, k, X, off, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k],
-                    W[8, k], B, U, X[ix.GEAR, k] >= 0.999, W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k],
-                    W[W_FIMP, k], W[W_FPN, k], 1.0, dX, dS, diag)
-                W[W_G, k] += sfx
-                W[W_G + 1, k] += sfy
-                W[W_G + 2, k] += sfz
-                W[W_G + 3, k] += smx
-                W[W_G + 4, k] += smy
-                W[W_G + 5, k] += smz
+            block_strut_forces(X, B, S, U, W, dX, dS, i, ix.N_BODY_STATES + ix.STRUT_STATES * i, m, diag)
 
 
 @njit(**_P)

@@ -703,21 +703,7 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
     for i in range(ns):
         off = ix.N_BODY_STATES + ix.STRUT_STATES * i
         block_strut_inputs(X, B, S, U, W, T, toff, i, off, m, diag)
-        for k in range(m):
-            sfx, sfy, sfz, smx, smy, smz = strut_core(
-                S, i, k, X, off, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k],
-                W[8, k], B, U, X[ix.GEAR, k] >= 0.999, W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k],
-                W[W_FIMP, k], W[W_FPN, k], W[W_FOLD, k] if diag else 1.0, dX, dS, diag)
-            W[W_G, k] += sfx
-            W[W_G + 1, k] += sfy
-            W[W_G + 2, k] += sfz
-            W[W_G + 3, k] += smx
-            W[W_G + 4, k] += smy
-            W[W_G + 5, k] += smz
-            if S[i, ix.SP_ATTACHED, k] > 0.5:
-                W[W_MASS, k] += S[i, ix.SP_M2, k]
-            if dS[i, ix.D_WOW, k] > 0.5:
-                W[W_WOW, k] = 1.0
+        block_strut_forces(X, B, S, U, W, dX, dS, i, off, m, diag)
         if diag:   # a loop of its own: the one above writes to no more arrays than it must
             for k in range(m):
                 flags[i, k] = 1 if dS[i, ix.D_WOW, k] > 0.5 else 0
@@ -793,6 +779,29 @@ def block_strut_inputs(X, B, S, U, W, T, toff, i, off, m, diag):
             W[W_FOLD, k] = fold_cos(S, i, k, X, X[ix.GEAR, k] >= 0.999)
         if B[ix.B_RWY_ON, k] > 0.5:   # a runway condition other than dry (docs/runway.md)
             strut_runway(X, B, S, i, k, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k])
+
+
+@njit(**_LANE)
+def block_strut_forces(X, B, S, U, W, dX, dS, i, off, m, diag):
+    """``strut_core`` of strut ``i`` for the first ``m`` lanes of a block (one loop over the lanes,
+    which vectorises: ``diag`` a constant), from ``block_strut_inputs``' work rows: its forces
+    added to the gear's sums ``W_G``, its derivatives into ``dX``, its diagnostics into ``dS``; an
+    attached wheel's mass added to ``W_MASS``, weight on wheels to ``W_WOW``."""
+    for k in range(m):
+        sfx, sfy, sfz, smx, smy, smz = strut_core(
+            S, i, k, X, off, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k],
+            W[8, k], B, U, X[ix.GEAR, k] >= 0.999, W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k],
+            W[W_FIMP, k], W[W_FPN, k], W[W_FOLD, k] if diag else 1.0, dX, dS, diag)
+        W[W_G, k] += sfx
+        W[W_G + 1, k] += sfy
+        W[W_G + 2, k] += sfz
+        W[W_G + 3, k] += smx
+        W[W_G + 4, k] += smy
+        W[W_G + 5, k] += smz
+        if S[i, ix.SP_ATTACHED, k] > 0.5:
+            W[W_MASS, k] += S[i, ix.SP_M2, k]
+        if dS[i, ix.D_WOW, k] > 0.5:
+            W[W_WOW, k] = 1.0
 
 
 @njit(**_LANE)
