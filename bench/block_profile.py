@@ -42,10 +42,11 @@ sys.path.insert(0, str(ROOT))
 
 from sim_core.physics import layout as ix  # noqa: E402
 from sim_core.physics.kernel import (BATCH_BLOCK, N_W, W_ALPHA, W_BETA, W_CA, W_CPSI, W_E1, W_E2, W_F,  # noqa: E402
-                                     W_FIMP, W_FPN, W_GS, W_H, W_MASS, W_PSI, W_RHO, W_SA, W_SPSI, W_THRUST,
-                                     W_UA, W_V, W_VA, W_VED, W_VEE, W_VEN, W_WA, W_SKIP, airframe_forces,
-                                     block_angles, block_strut_forces, block_strut_inputs, body_kinematics, derive_params, eval_block, eval_block_stage,
-                                     point_extent, project_body, project_strut, rigid_body, run_batch, struct_bound)
+                                     W_FIMP, W_FPN, W_GS, W_H, W_MASS, W_PSI, W_RHO, W_SA, W_SKIP, W_SPSI,
+                                     W_THRUST, W_UA, W_V, W_VA, W_VED, W_VEE, W_VEN, W_WA, airframe_forces,
+                                     block_angles, block_strut_forces, block_strut_inputs, body_kinematics,
+                                     derive_params, eval_block, eval_block_stage, point_extent, project_body,
+                                     project_strut, rigid_body, run_batch, struct_bound)
 from sim_core.scenario import load_scenario  # noqa: E402
 from sim_core.simulation import Simulation  # noqa: E402
 

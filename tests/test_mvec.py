@@ -103,7 +103,7 @@ def test_results_stay_within_a_few_ulps_of_libm_with_its_special_values():
                     [_math(math.exp, ei) for ei in e]])
     for row, name in enumerate(("atan2", "asin", "exp")):
         got, want = one[row], ref[row]
-        assert np.array_equal(np.isnan(got), np.isnan(want)), f"{name}: NaN where libm gives none, or none where it does"
+        assert np.array_equal(np.isnan(got), np.isnan(want)), f"{name}: NaN differs from libm's"
         assert np.array_equal(np.isinf(got), np.isinf(want)), f"{name}: inf differs from libm's"
         fin = np.isfinite(want) & (np.abs(want) >= np.finfo(float).tiny)   # normal results
         assert np.max(_ulps(got[fin], want[fin])) <= 4.0, f"{name}: more than 4 ulp from libm"
@@ -113,16 +113,12 @@ def test_results_stay_within_a_few_ulps_of_libm_with_its_special_values():
         assert np.array_equal(np.signbit(got[want == 0.0]), np.signbit(want[want == 0.0])), f"{name}: sign of zero"
 
 
-def test_backend_is_named_and_the_cache_folder_follows_it():
-    from sim_core import numba_cache
-    assert mvec.BACKEND in ("libmvec", "libm")
-    assert numba_cache.backend_suffix() == ("" if mvec.BACKEND == "libmvec" else "-libm")
-
-
 _FALLBACK_PROBE = r"""
 import json, math, sys
+import numba
 import numpy as np
 from numba import njit
+from sim_core import numba_cache
 from sim_core.physics import mvec
 from sim_core.physics.mvec import asin_1, asin_4, atan2_1, atan2_4, exp_1, exp_4
 
@@ -147,17 +143,21 @@ for k, (y, x, a, e) in enumerate(vals):
     want = (math.atan2(y, x), math.asin(a), math.exp(e))
     same &= all(g == w and math.copysign(1, g) == math.copysign(1, w) for g, w in zip(got, want))
     same &= all(W[4 + j, k] == want[j] for j in range(3))
-print(json.dumps({"backend": mvec.BACKEND, "same_as_libm": bool(same)}))
+print(json.dumps({"backend": mvec.BACKEND, "same_as_libm": bool(same), "cache": numba.config.CACHE_DIR,
+                  "key": numba_cache.physics_key()}))
 """
 
 
-def test_the_fallback_gives_libms_own_bits(tmp_path):
+def test_the_fallback_gives_libms_own_bits_and_a_cache_folder_of_its_own(tmp_path):
     env = dict(os.environ, LGS_LIBMVEC="0", XDG_CACHE_HOME=str(tmp_path / "xdg"), PYTHONPATH=str(ROOT))
+    env.pop("NUMBA_CACHE_DIR", None)
     p = subprocess.run([sys.executable, "-c", _FALLBACK_PROBE], capture_output=True, text=True, env=env,
                        cwd=tmp_path, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     out = json.loads(p.stdout.strip().splitlines()[-1])
-    assert out == {"backend": "libm", "same_as_libm": True}
+    assert (out["backend"], out["same_as_libm"]) == ("libm", True)
+    # code compiled against libm never shares a folder with code that calls libmvec
+    assert Path(out["cache"]) == tmp_path / "xdg" / "landing-gear-station" / "numba" / f"{out['key']}-libm"
 
 
 @pytest.mark.skipif(mvec.BACKEND != "libmvec", reason="glibc's vector maths is not in use here")

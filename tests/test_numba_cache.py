@@ -36,7 +36,8 @@ def test_cache_under_xdg_cache_home_keyed_on_the_physics(tmp_path):
     cache = tmp_path / "xdg"
     out = _probe(tmp_path, XDG_CACHE_HOME=cache)
     assert out["ok"] and out["environ_kept"]
-    key = numba_cache.physics_key() + numba_cache.backend_suffix()
+    from sim_core.physics import mvec
+    key = numba_cache.physics_key() + ("" if mvec.BACKEND == "libmvec" else "-libm")
     assert Path(out["cache_dir"]) == cache / "landing-gear-station" / "numba" / key
     assert list(Path(out["cache_dir"]).rglob("*.nbi")), "the kernel was cached there"
     assert not list(tmp_path.glob("*.nbi"))

@@ -25,13 +25,14 @@ structure point, rigid body, RK4 sums), so that the compiler
 vectorises those loops (4 lanes per AVX2 instruction here). Only aircraft with steps to take get
 a lane, and a block whose lanes have mostly stopped (events) hands the last few to the
 one-aircraft loop, so idle lanes cost little. ``plan_batch`` decides which aircraft run in
-blocks and which alone, and shares them out so that the cores finish together. The transcendental functions (``atan2``, ``asin``,
-``exp``, ``sin``, ``cos``, ``pow``) sit in loops of their own (``block_angles``, ``strut_turn``,
-``oleo_pneumatic``), so the arithmetic loops have no calls; the flow angles' ``atan2``, ``asin``
-and ``exp`` come from glibc's vector maths, four lanes a call in the batch and one value a call
-in the single aircraft, with the same bits either way (``mvec.py``, twelfth round). Both paths call the same physics
-functions in the same order with the same operations, and nothing is compiled with fastmath, so
-a lane of the batch gives the bytes of the single aircraft (``tests/test_sweep.py``).
+blocks and which alone, and shares them out so that the cores finish together. The
+transcendental functions (``atan2``, ``asin``, ``exp``, ``sin``, ``cos``, ``pow``) sit in loops of
+their own (``block_angles``, ``block_strut_inputs``), so the arithmetic loops have no calls; the
+flow angles' ``atan2``, ``asin`` and ``exp`` come from glibc's vector maths, four lanes a call in
+the batch and one value a call in the single aircraft, with the same bits either way
+(``mvec.py``, twelfth round). Both paths call the same physics functions in the same order with
+the same operations, and nothing is compiled with fastmath, so a lane of the batch gives the
+bytes of the single aircraft (``tests/test_sweep.py``).
 
 Second round (issue 17): the kernel's entry points (``run_aircraft``, ``diagnostics``,
 ``_batch_block``) copy the parameters with derived ones appended (``derive_params``:
