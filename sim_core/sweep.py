@@ -30,13 +30,15 @@ How the variants run
 *Batch path*: scenarios with no failures, thresholds, control schedule or autopilot depend on
 nothing but the kernel, so all variants run together through ``run_batch`` (one aircraft per
 row, all cores). The loop reproduces ``runner.run_scenario`` / ``Simulation.advance`` call for
-call: the same one-second chunks; a weight-on-wheels or structure-contact change, where the
+call: the same one-second chunks (a metrics-only sweep, with no telemetry text to write as it
+goes, launches up to ``METRICS_ONLY_CHUNK_S`` seconds at a time: ``launch_seconds``; the same
+results); a weight-on-wheels or structure-contact change, where the
 one-aircraft kernel stops (STOP_WOW / STOP_STRUCT) so that ``Simulation.handle_stop`` updates
 the flags and emits the events, is kept in the kernel's event buffer (step, new flags, state)
 and stepped past, and after the launch each variant's own ``Simulation`` handles those events in
 order (``Simulation.replay_contact_event``): the same events from the same states, the same
-steps taken from the same flags. A variant whose buffer fills up (``EVENT_BUFFER`` events in a
-chunk), or on a flooded runway (a touchdown there changes the state), stops at the event as
+steps taken from the same flags. A variant whose buffer fills up (``EVENT_BUFFER`` events a
+second of a chunk), or on a flooded runway (a touchdown there changes the state), stops at the event as
 before and the batch is relaunched. The runner looks for a runway excursion every 0.1 s on the
 ground and the batch does not: a variant whose centre comes near a runway edge or end
 (``NEAR_EDGE_M``, checked at every recorded row) leaves the batch and is run afresh on the
@@ -88,6 +90,14 @@ from .simulation import Simulation
 # Contact events per variant that the batch kernel keeps and steps past in one launch (a drop
 # test has a few per second; a variant stops at the next one when its buffer is full).
 EVENT_BUFFER = 16
+
+# A metrics-only sweep writes no telemetry text chunk by chunk, so its launches may be longer than
+# the runner's one second: up to this many seconds (EVENT_BUFFER events per second of it), as long
+# as one launch's record rows of all variants fit in METRICS_ONLY_ROWS_BYTES. Fewer launches, fewer
+# passes of the Python per launch (issue 17); the results are the same (the kernel's do not depend
+# on where a launch starts, and the metrics' columns are elementwise).
+METRICS_ONLY_CHUNK_S = 5
+METRICS_ONLY_ROWS_BYTES = 64 * 2 ** 20
 
 # The headless runner looks for a runway excursion every 0.1 s on the ground (Simulation.advance);
 # the batch does not. A variant whose centre comes within this distance of a runway edge or end
@@ -616,6 +626,15 @@ def _rows_below(rec, which, first, last, bound):
     return out
 
 
+def launch_seconds(n: int, second: int, every: int, width: int) -> int:
+    """Simulated seconds per launch of a metrics-only sweep of ``n`` variants (``second`` steps
+    a second, a row every ``every`` steps, ``width`` values a row): ``METRICS_ONLY_CHUNK_S``, or
+    fewer (at least 1) where all variants' rows of a launch would not fit in
+    ``METRICS_ONLY_ROWS_BYTES``."""
+    fits = METRICS_ONLY_ROWS_BYTES // (8 * width * max(1, n))   # rows per variant
+    return max(1, min(METRICS_ONLY_CHUNK_S, (fits - 2) * every // second))
+
+
 def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], None] | None,
                files: bool = True) -> dict:
     """All variants through ``run_batch`` at once (module docstring). Fills each variant's
@@ -648,7 +667,9 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     timing = {"setup_s": time.perf_counter() - wall0, "kernel_wall_s": 0.0, "record_s": 0.0,
               "telemetry_write_s": 0.0}
     total = np.array([v.scenario.steps for v in variants], dtype=np.int64)
-    chunk = max(1, int(round(1.0 / dt)))  # run_scenario's: one simulated second per advance()
+    second = max(1, int(round(1.0 / dt)))  # run_scenario's chunk: one simulated second per advance()
+    seconds = 1 if files else launch_seconds(n, second, every, record_width(ns))
+    chunk = seconds * second
     # one chunk's rows, reused (zeros, so that rows no launch wrote are finite: _launch_metric_columns)
     rec = np.zeros((n, chunk // every + 2, record_width(ns)))
     step0 = np.zeros(n, dtype=np.int64)
@@ -659,10 +680,11 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     # kernel need not stop the variant and relaunch it. A flooded runway's touchdown changes the
     # state (a wheel that hydroplanes), so those variants stop there (a buffer that starts full).
     nf = flags.shape[1]
-    ev_step = np.zeros((n, EVENT_BUFFER), dtype=np.int64)
-    ev_flags = np.zeros((n, EVENT_BUFFER, nf), dtype=np.int64)
-    ev_x = np.zeros((n, EVENT_BUFFER, X.shape[1]))
-    ev_full = np.array([EVENT_BUFFER if s.runway.flooded else 0 for s in sims], dtype=np.int64)
+    n_buf = EVENT_BUFFER * seconds
+    ev_step = np.zeros((n, n_buf), dtype=np.int64)
+    ev_flags = np.zeros((n, n_buf, nf), dtype=np.int64)
+    ev_x = np.zeros((n, n_buf, X.shape[1]))
+    ev_full = np.array([n_buf if s.runway.flooded else 0 for s in sims], dtype=np.int64)
     n_ev = ev_full.copy()
     ev_full_at = ev_full.tolist()
     n_chunks = -(-int(total.max()) // chunk)

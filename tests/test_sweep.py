@@ -108,11 +108,39 @@ def test_metrics_only_equals_the_full_sweep_across_relaunches(tmp_path, monkeypa
     for only in (False, True):
         run_sweep(SCEN / "rest.toml", ["duration_s"], factors, tmp_path / str(only), sets=sets, metrics_only=only)
     info = json.loads((tmp_path / "True" / "sweep.json").read_text())
-    assert info["relaunches"] > 3 * 2   # more than one launch per second of the longest variant
+    # more launches than the full sweep's one per second of the longest variant (let alone the
+    # metrics-only sweep's longer chunks, launch_seconds): relaunches within a chunk
+    assert info["relaunches"] > 3
     assert (tmp_path / "True" / "metrics.csv").read_bytes() == (tmp_path / "False" / "metrics.csv").read_bytes()
     rows = read_metrics(tmp_path / "True" / "metrics.csv")
     # the variants' metrics differ (each its own rows), beyond the swept duration itself
     assert len({tuple(v for k, v in r.items() if k not in ("variant", "factor", "duration_s")) for r in rows}) == 3
+
+
+def test_metrics_only_launches_several_seconds_at_a_time(tmp_path, monkeypatch):
+    """With no telemetry text to write, a metrics-only sweep launches the kernel for up to
+    ``METRICS_ONLY_CHUNK_S`` seconds at a time (its event buffer as much longer), fewer seconds
+    when all variants' rows of a launch would not fit in ``METRICS_ONLY_ROWS_BYTES``; its
+    metrics.csv is the full sweep's (one-second launches) byte for byte either way."""
+    import sim_core.sweep as sweep_mod
+    from sim_core.physics.kernel import record_width
+    sets = [("initial.wheel_height_m", 0.3), ("initial.sink_rate_mps", 1.5), ("duration_s", 4.5)]
+    factors = [0.8, 1.0, 1.25]
+    width = record_width(3)
+    # the bound: whole seconds, at least one, at most METRICS_ONLY_CHUNK_S
+    assert sweep_mod.launch_seconds(3, 1000, 10, width) == sweep_mod.METRICS_ONLY_CHUNK_S > 1
+    run_sweep(SCEN / "rest.toml", MAINS_K, factors, tmp_path / "full", sets=sets)
+    # rest.toml records at 100 Hz: 2 s of rows per variant (plus the two spare rows), in bytes
+    two_s = 8 * width * len(factors) * (2 * 100 + 2)
+    for budget, launches in ((10 * two_s, 1), (two_s, 3)):   # 4.5 s in one launch; in 2 s launches
+        monkeypatch.setattr(sweep_mod, "METRICS_ONLY_ROWS_BYTES", budget)
+        run_sweep(SCEN / "rest.toml", MAINS_K, factors, tmp_path / str(budget), sets=sets, metrics_only=True)
+        info = json.loads((tmp_path / str(budget) / "sweep.json").read_text())
+        assert info["relaunches"] == launches, budget
+        assert (tmp_path / str(budget) / "metrics.csv").read_bytes() == (tmp_path / "full" / "metrics.csv").read_bytes()
+    assert json.loads((tmp_path / "full" / "sweep.json").read_text())["relaunches"] == 5   # one a second
+    assert sweep_mod.launch_seconds(3, 1000, 10, width) == 2
+    assert sweep_mod.launch_seconds(3, 1000, 1, width) == 1   # rows at 1 kHz: 1 s, not 0
 
 
 def test_variants_of_different_durations_match_their_runs(tmp_path):
