@@ -17,6 +17,7 @@ import math
 from numba import njit
 
 from . import layout as ix
+from .fused import fma
 from .mvec import asin_1, atan2_1, exp_1
 
 # One aircraft ("lane" k) of parameter arrays with the aircraft last, B (N_BODY_PARAMS, K); see
@@ -109,31 +110,31 @@ def aero_coeffs(B, k, ua, va, wa, p, q, r, elevator, aileron, rudder, flap, gear
 
     a0 = B[ix.B_ALPHA_STALL, k]
     sigma = (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
-    cl_lin = (B[ix.B_CL0, k] + B[ix.B_CLA, k] * alpha + B[ix.B_CLQ, k] * qhat + B[ix.B_CLDE, k] * de
-              + B[ix.B_DCL_FLAP, k] * flap)
+    # the sums of products as fused multiply-adds, term after term (``fused``)
+    cl_lin = fma(B[ix.B_DCL_FLAP, k], flap, fma(B[ix.B_CLDE, k], de, fma(B[ix.B_CLQ, k], qhat,
+                                                                         fma(B[ix.B_CLA, k], alpha, B[ix.B_CL0, k]))))
     sign_a = 1.0 if alpha >= 0.0 else -1.0
     cl_plate = 2.0 * sign_a * sa * sa * ca
-    CL = (1.0 - sigma) * cl_lin + sigma * cl_plate
-    cd_att = B[ix.B_CD0, k] + B[ix.B_CDK, k] * cl_lin * cl_lin
-    cd_plate = B[ix.B_CD0, k] + 2.0 * sa * sa
-    CD = ((1.0 - sigma) * cd_att + sigma * cd_plate + B[ix.B_DCD_FLAP, k] * flap
-          + B[ix.B_DCD_GEAR, k] * gear)
+    CL = fma(1.0 - sigma, cl_lin, sigma * cl_plate)
+    cd_att = fma(B[ix.B_CDK, k] * cl_lin, cl_lin, B[ix.B_CD0, k])
+    cd_plate = fma(2.0 * sa, sa, B[ix.B_CD0, k])
+    CD = fma(B[ix.B_DCD_GEAR, k], gear, fma(B[ix.B_DCD_FLAP, k], flap, fma(1.0 - sigma, cd_att, sigma * cd_plate)))
 
     ac = min(2.0 * a0, max(-2.0 * a0, alpha))
     bc = min(2.0 * a0, max(-2.0 * a0, beta))
-    Cm = (B[ix.B_CM0, k] + B[ix.B_CMA, k] * ac + B[ix.B_CMQ, k] * qhat + B[ix.B_CMDE, k] * de
-          + B[ix.B_DCM_FLAP, k] * flap)
-    CY = B[ix.B_CYB, k] * bc + B[ix.B_CYDR, k] * dr
-    Cl = (B[ix.B_CLB, k] * bc + B[ix.B_CLP, k] * phat + B[ix.B_CLR, k] * rhat + B[ix.B_CLDA, k] * da
-          + B[ix.B_CLDR, k] * dr)
-    Cn = (B[ix.B_CNB, k] * bc + B[ix.B_CNP, k] * phat + B[ix.B_CNR, k] * rhat + B[ix.B_CNDA, k] * da
-          + B[ix.B_CNDR, k] * dr)
+    Cm = fma(B[ix.B_DCM_FLAP, k], flap, fma(B[ix.B_CMDE, k], de, fma(B[ix.B_CMQ, k], qhat,
+                                                                      fma(B[ix.B_CMA, k], ac, B[ix.B_CM0, k]))))
+    CY = fma(B[ix.B_CYB, k], bc, B[ix.B_CYDR, k] * dr)
+    Cl = fma(B[ix.B_CLDR, k], dr, fma(B[ix.B_CLDA, k], da, fma(B[ix.B_CLR, k], rhat,
+                                                               fma(B[ix.B_CLP, k], phat, B[ix.B_CLB, k] * bc))))
+    Cn = fma(B[ix.B_CNDR, k], dr, fma(B[ix.B_CNDA, k], da, fma(B[ix.B_CNR, k], rhat,
+                                                               fma(B[ix.B_CNP, k], phat, B[ix.B_CNB, k] * bc))))
 
     qS = qbar * S
     lift, drag = qS * CL, qS * CD
     # drag opposes the air-relative velocity; lift is normal to it in the body x-z plane
     dv = drag / V
-    Fx = -dv * ua + lift * sa
-    Fy = -dv * va + qS * CY
-    Fz = -dv * wa - lift * ca
+    Fx = fma(-dv, ua, lift * sa)
+    Fy = fma(-dv, va, qS * CY)
+    Fz = fma(-dv, wa, -lift * ca)
     return Fx, Fy, Fz, qS * b * Cl, qS * c * Cm, qS * b * Cn

@@ -48,6 +48,7 @@ import math
 from numba import njit
 
 from . import layout as ix
+from .fused import dot3, fma
 from .views import f64_view, stack_array
 
 # Below this SDL_z (strut pointing more than ~87 deg away from straight down) the strut cannot touch.
@@ -324,8 +325,8 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
     ax, ay, az = S[i, ix.SP_AX, k], S[i, ix.SP_AY, k], S[i, ix.SP_AZ, k]
     sx, sy, sz = S[i, ix.SP_DX, k], S[i, ix.SP_DY, k], S[i, ix.SP_DZ, k]
     # SDL and attachment point in earth axes [2.20-2.22] (only the down components are needed)
-    se_z = R20 * sx + R21 * sy + R22 * sz
-    za_z = xd + R20 * ax + R21 * ay + R22 * az
+    se_z = dot3(R20, R21, R22, sx, sy, sz)
+    za_z = xd + dot3(R20, R21, R22, ax, ay, az)
     if se_z > MIN_SDL_Z:
         zg = min(-za_z / se_z, ix.D_ZG_MAX)  # |ZaZg| [2.32]
     else:
@@ -334,7 +335,7 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
     tire_on = S[i, ix.SP_TIRE, k] > 0.5
     # gravity in body axes and its component along the SDL
     gbx, gby, gbz = R20 * g, R21 * g, R22 * g
-    g_s = gbx * sx + gby * sy + gbz * sz
+    g_s = dot3(gbx, gby, gbz, sx, sy, sz)
 
     # A retracted, not deployed or severed strut ("not active") gives no ground force, and its
     # wheel rides in its bay. It takes the same path as an active one, its outputs chosen at the
@@ -367,10 +368,10 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
     # wheel turning frame projected on the runway plane
     xsx, xsy, xsz = S[i, ix.SP_XX, k], S[i, ix.SP_XY, k], S[i, ix.SP_XZ, k]
     ysx, ysy, ysz = S[i, ix.SD_YSX, k], S[i, ix.SD_YSY, k], S[i, ix.SD_YSZ, k]  # y_S = z_S x x_S
-    xtx, xty, xtz = cpsi * xsx + spsi * ysx, cpsi * xsy + spsi * ysy, cpsi * xsz + spsi * ysz
-    xe_x = R00 * xtx + R01 * xty + R02 * xtz
-    xe_y = R10 * xtx + R11 * xty + R12 * xtz
-    hn = math.sqrt(xe_x * xe_x + xe_y * xe_y)
+    xtx, xty, xtz = fma(cpsi, xsx, spsi * ysx), fma(cpsi, xsy, spsi * ysy), fma(cpsi, xsz, spsi * ysz)
+    xe_x = dot3(R00, R01, R02, xtx, xty, xtz)
+    xe_y = dot3(R10, R11, R12, xtx, xty, xtz)
+    hn = math.sqrt(fma(xe_x, xe_x, xe_y * xe_y))
     if hn > 1e-6:
         inv_hn = 1.0 / hn
         gx_x, gx_y = xe_x * inv_hn, xe_y * inv_hn
@@ -388,30 +389,30 @@ def strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, 
     # rest, and the reference gear set was derived with the contact below the hub)
     # a strut that is not active: where the wheel really is, folded up about its hinge (``fold_cos``)
     hub_h = -(za_z + Lc * se_z) if active else -(za_z + L * se_z * fold_c)
-    hx, hy, hz = ax + Lc * sx, ay + Lc * sy, az + Lc * sz
+    hx, hy, hz = fma(Lc, sx, ax), fma(Lc, sy, ay), fma(Lc, sz, az)
     hc = max(hub_h, 0.0) if contact else 0.0
-    rcx, rcy, rcz = hx + hc * R20, hy + hc * R21, hz + hc * R22
+    rcx, rcy, rcz = fma(hc, R20, hx), fma(hc, R21, hy), fma(hc, R22, hz)
     if contact:
         # contact point velocity [2.37], including the wheel's own motion along the SDL
-        vcx = u + q * rcz - r * rcy + Ld * sx
-        vcy = v + r * rcx - p * rcz + Ld * sy
-        vcz = w + p * rcy - q * rcx + Ld * sz
-        ve_x = R00 * vcx + R01 * vcy + R02 * vcz
-        ve_y = R10 * vcx + R11 * vcy + R12 * vcz
-        vx = ve_x * gx_x + ve_y * gx_y
-        vy = ve_x * gy_x + ve_y * gy_y
+        vcx = fma(Ld, sx, fma(-r, rcy, fma(q, rcz, u)))
+        vcy = fma(Ld, sy, fma(-p, rcz, fma(r, rcx, v)))
+        vcz = fma(Ld, sz, fma(-q, rcx, fma(p, rcy, w)))
+        ve_x = dot3(R00, R01, R02, vcx, vcy, vcz)
+        ve_y = dot3(R10, R11, R12, vcx, vcy, vcz)
+        vx = fma(ve_x, gx_x, ve_y * gx_y)
+        vy = fma(ve_x, gy_x, ve_y * gy_y)
         n_force = se_z * f_total  # [2.35]
         mu_x, mu_y = friction_limits(S, i, k, rim_share, U[ix.IN_BRAKE_L, k], U[ix.IN_BRAKE_R, k])
         kb = B[ix.B_FR_KAPPA, k] * n_force
         cb = kb * B[ix.B_FR_TAU, k]
-        fx = -(kb * zx + cb * vx)
-        fy = -(kb * zy + cb * vy)
+        fx = -fma(kb, zx, cb * vx)
+        fy = -fma(kb, zy, cb * vy)
         # each axis to its own limit, then the whole to mu_kinetic N: rolling resistance does not
         # use up the tire's side grip, but braking and cornering share it
         lim_x, lim_y = mu_x * n_force, mu_y * n_force
         fx = min(lim_x, max(-lim_x, fx))
         fy = min(lim_y, max(-lim_y, fy))
-        mag = math.sqrt(fx * fx + fy * fy)
+        mag = math.sqrt(fma(fx, fx, fy * fy))
         if mag > lim_y:
             fx *= lim_y / mag
             fy *= lim_y / mag
@@ -442,20 +443,20 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
     sx, sy, sz = S[i, ix.SP_DX, k], S[i, ix.SP_DY, k], S[i, ix.SP_DZ, k]
 
     # ground force on the wheel, earth then body axes
-    Ge_x = fx * gx_x + (fy + f_imp) * gy_x
-    Ge_y = fx * gx_y + (fy + f_imp) * gy_y
+    Ge_x = fma(fx, gx_x, (fy + f_imp) * gy_x)
+    Ge_y = fma(fx, gx_y, (fy + f_imp) * gy_y)
     Ge_z = -n_force
-    Gbx = R00 * Ge_x + R10 * Ge_y + R20 * Ge_z
-    Gby = R01 * Ge_x + R11 * Ge_y + R21 * Ge_z
-    Gbz = R02 * Ge_x + R12 * Ge_y + R22 * Ge_z
-    G_ax = Gbx * sx + Gby * sy + Gbz * sz
+    Gbx = dot3(R00, R10, R20, Ge_x, Ge_y, Ge_z)
+    Gby = dot3(R01, R11, R21, Ge_x, Ge_y, Ge_z)
+    Gbz = dot3(R02, R12, R22, Ge_x, Ge_y, Ge_z)
+    G_ax = dot3(Gbx, Gby, Gbz, sx, sy, sz)
 
     # wheel along the SDL, with the stops [2.17, 2.19, 2.45-2.47]
     if S[i, ix.SP_OLEO, k] == ix.OLEO_PNEUMATIC:
         f_oleo = f_pn
     else:
-        f_oleo = S[i, ix.SP_FTH, k] + S[i, ix.SP_K1, k] * (S[i, ix.SP_L0, k] - Lc) - S[i, ix.SP_C1, k] * Ld
-    a_free = (f_oleo + G_ax) * S[i, ix.SD_INV_M2, k] + g_s
+        f_oleo = fma(-S[i, ix.SP_C1, k], Ld, fma(S[i, ix.SP_K1, k], S[i, ix.SP_L0, k] - Lc, S[i, ix.SP_FTH, k]))
+    a_free = fma(f_oleo + G_ax, S[i, ix.SD_INV_M2, k], g_s)
     held = False
     if L >= l_hi and Ld >= 0.0 and a_free >= 0.0:
         held = True
@@ -474,15 +475,15 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
     # the strut), less the wheel's own acceleration along the SDL; equivalently the axial strut
     # force along -SDL plus the components normal to the SDL. The ground force acts at the
     # contact point, the wheel's weight and inertia at the hub.
-    wx = m2 * (gbx - ldd * sx)
-    wy = m2 * (gby - ldd * sy)
-    wz = m2 * (gbz - ldd * sz)
+    wx = m2 * fma(-ldd, sx, gbx)
+    wy = m2 * fma(-ldd, sy, gby)
+    wz = m2 * fma(-ldd, sz, gbz)
     Fx = Gbx + wx
     Fy = Gby + wy
     Fz = Gbz + wz
-    Mx = (rcy * Gbz - rcz * Gby) + (hy * wz - hz * wy)
-    My = (rcz * Gbx - rcx * Gbz) + (hz * wx - hx * wz)
-    Mz = (rcx * Gby - rcy * Gbx) + (hx * wy - hy * wx)
+    Mx = fma(rcy, Gbz, -rcz * Gby) + fma(hy, wz, -hz * wy)
+    My = fma(rcz, Gbx, -rcx * Gbz) + fma(hz, wx, -hx * wz)
+    Mz = fma(rcx, Gby, -rcy * Gbx) + fma(hx, wy, -hy * wx)
     # not active: an attached wheel's whole weight is carried by the airframe, at the attachment
     attached = S[i, ix.SP_ATTACHED, k] > 0.5
     ax, ay, az = S[i, ix.SP_AX, k], S[i, ix.SP_AY, k], S[i, ix.SP_AZ, k]

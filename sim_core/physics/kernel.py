@@ -65,6 +65,7 @@ from numba.np.arrayobj import reshape_unchecked
 from . import layout as ix
 from .aero import aero_angles, aero_coeffs, angle_inputs, angles_finish, blend_input
 from .atmosphere import isa_density
+from .fused import dot3, fma, rk4_sum
 from .gear import (fold_cos, lane_views, oleo_pneumatic, steering_psi, strut_core, strut_runway, strut_turn,
                    struts_forces_at, turn_is_plain)
 from .mvec import asin_1, asin_4, atan2_1, atan2_4, exp_1, exp_4
@@ -110,14 +111,14 @@ def body_kinematics(X, B, k):
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = dcm_values(X[ix.Q0, k], X[ix.Q1, k], X[ix.Q2, k],
                                                              X[ix.Q3, k])
     u, v, w = X[ix.U, k], X[ix.V, k], X[ix.W, k]
-    ven = R00 * u + R01 * v + R02 * w
-    vee = R10 * u + R11 * v + R12 * w
-    ved = R20 * u + R21 * v + R22 * w
-    gs = math.sqrt(ven * ven + vee * vee)
+    ven = dot3(R00, R01, R02, u, v, w)
+    vee = dot3(R10, R11, R12, u, v, w)
+    ved = dot3(R20, R21, R22, u, v, w)
+    gs = math.sqrt(fma(ven, ven, vee * vee))
     wn, we, wd = B[ix.B_WIND_N, k], B[ix.B_WIND_E, k], B[ix.B_WIND_D, k]
-    ua = u - (R00 * wn + R10 * we + R20 * wd)
-    va = v - (R01 * wn + R11 * we + R21 * wd)
-    wa = w - (R02 * wn + R12 * we + R22 * wd)
+    ua = u - dot3(R00, R10, R20, wn, we, wd)
+    va = v - dot3(R01, R11, R21, wn, we, wd)
+    wa = w - dot3(R02, R12, R22, wn, we, wd)
     h = B[ix.B_RWY_ELEV, k] - X[ix.X_D, k]
     return R00, R01, R02, R10, R11, R12, R20, R21, R22, ven, vee, ved, gs, ua, va, wa, h
 
@@ -132,13 +133,13 @@ def airframe_forces(X, B, U, k, R20, R21, R22, ua, va, wa, rho, V, alpha, beta, 
     thrust = X[ix.ENG, k] * B[ix.B_THRUST_MAX, k]
     ey, ez = B[ix.B_ENG_Y, k], B[ix.B_ENG_Z, k]
     Fx += thrust
-    My += ez * thrust
-    Mz -= ey * thrust
+    My = fma(ez, thrust, My)
+    Mz = fma(-ey, thrust, Mz)
     mass = B[ix.B_MASS_BODY, k]
     g = B[ix.B_G, k]
-    Fx += mass * R20 * g
-    Fy += mass * R21 * g
-    Fz += mass * R22 * g
+    Fx = fma(mass * R20, g, Fx)
+    Fy = fma(mass * R21, g, Fy)
+    Fz = fma(mass * R22, g, Fz)
     return Fx, Fy, Fz, Mx, My, Mz, thrust
 
 
@@ -167,21 +168,21 @@ def rigid_body(X, B, U, k, dX, Fx, Fy, Fz, Mx, My, Mz, mass, ven, vee, ved, any_
     # conservation of linear momentum in body axes [2.11]; the mass includes the wheels, whose
     # motion along their struts is accounted for through the strut forces (see gear.py)
     inv_mass = 1.0 / mass
-    udot = Fx * inv_mass - (q * w - r * v)
-    vdot = Fy * inv_mass - (r * u - p * w)
-    wdot = Fz * inv_mass - (p * v - q * u)
+    udot = fma(Fx, inv_mass, -fma(q, w, -r * v))
+    vdot = fma(Fy, inv_mass, -fma(r, u, -p * w))
+    wdot = fma(Fz, inv_mass, -fma(p, v, -q * u))
     # conservation of angular momentum with the full inertia tensor [2.12]
     I0 = ix.B_I
     Ii = ix.B_IINV
-    hx = B[I0, k] * p + B[I0 + 1, k] * q + B[I0 + 2, k] * r
-    hy = B[I0 + 3, k] * p + B[I0 + 4, k] * q + B[I0 + 5, k] * r
-    hz = B[I0 + 6, k] * p + B[I0 + 7, k] * q + B[I0 + 8, k] * r
-    tx = Mx - (q * hz - r * hy)
-    ty = My - (r * hx - p * hz)
-    tz = Mz - (p * hy - q * hx)
-    dX[ix.P, k] = B[Ii, k] * tx + B[Ii + 1, k] * ty + B[Ii + 2, k] * tz
-    dX[ix.Q, k] = B[Ii + 3, k] * tx + B[Ii + 4, k] * ty + B[Ii + 5, k] * tz
-    dX[ix.R, k] = B[Ii + 6, k] * tx + B[Ii + 7, k] * ty + B[Ii + 8, k] * tz
+    hx = dot3(B[I0, k], B[I0 + 1, k], B[I0 + 2, k], p, q, r)
+    hy = dot3(B[I0 + 3, k], B[I0 + 4, k], B[I0 + 5, k], p, q, r)
+    hz = dot3(B[I0 + 6, k], B[I0 + 7, k], B[I0 + 8, k], p, q, r)
+    tx = Mx - fma(q, hz, -r * hy)
+    ty = My - fma(r, hx, -p * hz)
+    tz = Mz - fma(p, hy, -q * hx)
+    dX[ix.P, k] = dot3(B[Ii, k], B[Ii + 1, k], B[Ii + 2, k], tx, ty, tz)
+    dX[ix.Q, k] = dot3(B[Ii + 3, k], B[Ii + 4, k], B[Ii + 5, k], tx, ty, tz)
+    dX[ix.R, k] = dot3(B[Ii + 6, k], B[Ii + 7, k], B[Ii + 8, k], tx, ty, tz)
     dX[ix.U, k] = udot
     dX[ix.V, k] = vdot
     dX[ix.W, k] = wdot
@@ -190,10 +191,10 @@ def rigid_body(X, B, U, k, dX, Fx, Fy, Fz, Mx, My, Mz, mass, ven, vee, ved, any_
     dX[ix.X_N, k] = ven
     dX[ix.X_E, k] = vee
     dX[ix.X_D, k] = ved
-    dX[ix.Q0, k] = 0.5 * (-q1 * p - q2 * q - q3 * r)
-    dX[ix.Q1, k] = 0.5 * (q0 * p + q2 * r - q3 * q)
-    dX[ix.Q2, k] = 0.5 * (q0 * q - q1 * r + q3 * p)
-    dX[ix.Q3, k] = 0.5 * (q0 * r + q1 * q - q2 * p)
+    dX[ix.Q0, k] = -0.5 * dot3(q1, q2, q3, p, q, r)
+    dX[ix.Q1, k] = 0.5 * fma(q0, p, fma(q2, r, -q3 * q))
+    dX[ix.Q2, k] = 0.5 * fma(q0, q, fma(-q1, r, q3 * p))
+    dX[ix.Q3, k] = 0.5 * fma(q0, r, fma(q1, q, -q2 * p))
     # actuators: engine spool lag, gear (squat switch: no retraction with weight on wheels), flaps
     dX[ix.ENG, k] = (min(1.0, max(0.0, U[ix.IN_THROTTLE, k])) - X[ix.ENG, k]) * B[ix.BD_INV_ENG_TAU, k]
     gear_pos = X[ix.GEAR, k]
@@ -553,20 +554,20 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
             n_rec += 1
         for j in range(nx):
             x_prev[j, 0] = X[j, 0]
-            xt[j, 0] = X[j, 0] + half * k1[j, 0]
+            xt[j, 0] = fma(half, k1[j, 0], X[j, 0])
         eval_lane_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k2, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
                      npts, False)
         for j in range(nx):
-            xt[j, 0] = X[j, 0] + half * k2[j, 0]
+            xt[j, 0] = fma(half, k2[j, 0], X[j, 0])
         eval_lane_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k3, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
                      npts, False)
         for j in range(nx):
-            xt[j, 0] = X[j, 0] + dt * k3[j, 0]
+            xt[j, 0] = fma(dt, k3[j, 0], X[j, 0])
         eval_lane_at(a_xt, t + dt, a_b, a_s, a_p, a_u, a_pmax, a_k4, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
                      npts, False)
         total = 0.0
         for j in range(nx):
-            X[j, 0] += dt / 6.0 * (k1[j, 0] + 2.0 * k2[j, 0] + 2.0 * k3[j, 0] + k4[j, 0])
+            X[j, 0] = rk4_sum(X[j, 0], dt, k1[j, 0], k2[j, 0], k3[j, 0], k4[j, 0])
             total += X[j, 0]
         project_body(X, 0)
         for s in range(ns):
@@ -938,22 +939,22 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
         for j in range(nx):
             for k in range(m):
                 x_prev[j, k] = X[j, k]
-                xt[j, k] = X[j, k] + half * k1[j, k]
+                xt[j, k] = fma(half, k1[j, k], X[j, k])
         eval_block_stage(xt_, T, half, B, S, P, U, pmax, k2_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W, m)
         for j in range(nx):
             for k in range(m):
-                xt[j, k] = X[j, k] + half * k2[j, k]
+                xt[j, k] = fma(half, k2[j, k], X[j, k])
         eval_block_stage(xt_, T, half, B, S, P, U, pmax, k3_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W, m)
         for j in range(nx):
             for k in range(m):
-                xt[j, k] = X[j, k] + dt * k3[j, k]
+                xt[j, k] = fma(dt, k3[j, k], X[j, k])
         eval_block_stage(xt_, T, dt, B, S, P, U, pmax, k4_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W, m)
         for k in range(m):
             total[k] = 0.0
         for j in range(nx):
             for k in range(m):
                 if act[k] == 1:
-                    X[j, k] += dt / 6.0 * (k1[j, k] + 2.0 * k2[j, k] + 2.0 * k3[j, k] + k4[j, k])
+                    X[j, k] = rk4_sum(X[j, k], dt, k1[j, k], k2[j, k], k3[j, k], k4[j, k])
                     total[k] += X[j, k]
         for k in range(m):
             if act[k] == 1:
