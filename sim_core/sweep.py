@@ -668,10 +668,11 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
               "telemetry_write_s": 0.0}
     total = np.array([v.scenario.steps for v in variants], dtype=np.int64)
     second = max(1, int(round(1.0 / dt)))  # run_scenario's chunk: one simulated second per advance()
-    seconds = 1 if files else launch_seconds(n, second, every, record_width(ns))
+    width = record_width(ns)
+    seconds = 1 if files else launch_seconds(n, second, every, width)
     chunk = seconds * second
     # one chunk's rows, reused (zeros, so that rows no launch wrote are finite: _launch_metric_columns)
-    rec = np.zeros((n, chunk // every + 2, record_width(ns)))
+    rec = np.zeros((n, chunk // every + 2, width))
     step0 = np.zeros(n, dtype=np.int64)
     n_steps = np.zeros(n, dtype=np.int64)
     n_rec0 = np.zeros(n, dtype=np.int64)

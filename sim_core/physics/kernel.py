@@ -735,12 +735,7 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
                     if diag:
                         flags[ns + j, k] = 0
                 else:
-                    W[W_F, k] += cfx
-                    W[W_F + 1, k] += cfy
-                    W[W_F + 2, k] += cfz
-                    W[W_F + 3, k] += cmx
-                    W[W_F + 4, k] += cmy
-                    W[W_F + 5, k] += cmz
+                    add_wrench(W, W_F, k, cfx, cfy, cfz, cmx, cmy, cmz)
                     if diag:
                         flags[ns + j, k] = 1 if touching else 0
                         if touching:
@@ -753,6 +748,17 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
             global_diagnostics(dX, dG, k, W[W_G, k], W[W_G + 1, k], W[W_G + 2, k], W[W_G + 3, k],
                                W[W_G + 4, k], W[W_G + 5, k], W[W_NTOUCH, k], W[W_THRUST, k],
                                W[W_ALPHA, k], W[W_BETA, k], W[W_V, k], W[W_RHO, k])
+
+
+@njit(**_LANE)
+def add_wrench(W, r, k, fx, fy, fz, mx, my, mz):
+    """Add a force and moment to the six work rows ``W[r:r+6, k]`` of lane ``k``."""
+    W[r, k] += fx
+    W[r + 1, k] += fy
+    W[r + 2, k] += fz
+    W[r + 3, k] += mx
+    W[r + 4, k] += my
+    W[r + 5, k] += mz
 
 
 @njit(**_LANE)
@@ -794,12 +800,7 @@ def block_strut_forces(X, B, S, U, W, dX, dS, i, off, m, diag):
             S, i, k, X, off, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k],
             W[8, k], B, U, X[ix.GEAR, k] >= 0.999, W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k],
             W[W_FIMP, k], W[W_FPN, k], W[W_FOLD, k] if diag else 1.0, dX, dS, diag)
-        W[W_G, k] += sfx
-        W[W_G + 1, k] += sfy
-        W[W_G + 2, k] += sfz
-        W[W_G + 3, k] += smx
-        W[W_G + 4, k] += smy
-        W[W_G + 5, k] += smz
+        add_wrench(W, W_G, k, sfx, sfy, sfz, smx, smy, smz)
         if S[i, ix.SP_ATTACHED, k] > 0.5:
             W[W_MASS, k] += S[i, ix.SP_M2, k]
         if dS[i, ix.D_WOW, k] > 0.5:
