@@ -503,6 +503,18 @@ def record_row(rec, a, n, t, X, k, dG, dS, U):
 
 
 # --- one aircraft ---------------------------------------------------------------------------------
+@njit(**_LANE)
+def flags_changed(flags, flags_prev, nf):
+    """Whether any of the ``nf`` contact flags of lane 0 (``flags[j, 0]``) differs from
+    ``flags_prev[j]``: one pass without a branch (it vectorises), so that the step looks for the
+    flag that changed only when one did (issue 17: the loop that stops at the first difference
+    cost the single aircraft's step about 2 %)."""
+    d = 0
+    for j in range(nf):
+        d |= flags[j, 0] ^ flags_prev[j]
+    return d != 0
+
+
 @njit(**_NORC)
 def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, edge_every,
               edge_x_m, edge_y_m, k1, k2, k3, k4, xt, x_prev, dS, dS_tmp, dG, dG_tmp, flags, flags_tmp, pmax):
@@ -541,9 +553,10 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
         threshold = eval_lane_at(a_x, t, a_b, a_s, a_p, a_u, a_pmax, a_k1, a_ds, a_dg, a_flags, ns, npts, True)
         if threshold:
             return i, ix.STOP_THRESHOLD, n_rec
-        for j in range(nf):
-            if flags[j, 0] != flags_prev[j]:
-                return i, (ix.STOP_WOW if j < ns else ix.STOP_STRUCT), n_rec
+        if flags_changed(flags, flags_prev, nf):
+            for j in range(nf):
+                if flags[j, 0] != flags_prev[j]:
+                    return i, (ix.STOP_WOW if j < ns else ix.STOP_STRUCT), n_rec
         for s in range(ns):
             if dS[s, ix.D_F_OLEO, 0] > peaks[s, 0]:
                 peaks[s, 0] = dS[s, ix.D_F_OLEO, 0]
@@ -841,7 +854,7 @@ def block_angles(W, B, m):
 @njit(**_NORC)
 def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, which, n_rec, peaks, done,
                reason, k1_, k2_, k3_, k4_, xt_, x_prev_, dS, dS_tmp, dG, dG_tmp, flags, flags_tmp, thr,
-               thr_tmp, W, T, act_, total_, pmax, min_active, ev_step, ev_flags, ev_x, n_ev, m):
+               thr_tmp, W, T, act_, total_, chg_, pmax, min_active, ev_step, ev_flags, ev_x, n_ev, m):
     """``run_aircraft``'s loop for the block's lanes, all advancing together: lane k is aircraft
     ``which[k]`` of ``rec`` and ``peaks``; a lane that stops (its steps done, an event, a
     non-finite state) keeps its state and the others go on. Fills ``done``, ``reason`` and
@@ -869,6 +882,7 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
     x_prev = reshape_unchecked(x_prev_, (nx, _BLK), (_BLK * 8, 8))
     act = reshape_unchecked(act_, (_BLK,), (8,))
     total = reshape_unchecked(total_, (_BLK,), (8,))
+    chg = reshape_unchecked(chg_, (_BLK,), (8,))
     ns = S.shape[0]
     nf = flags.shape[0]
     half = 0.5 * dt
@@ -897,6 +911,13 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
                     reason[k] = -1
             break
         eval_block(X_, T, 0.0, B, S, P, U, pmax, k1_, dS, dG, flags, thr, W, m)
+        # which lanes' contact flags changed, for all lanes at once (branch-free: it vectorises;
+        # issue 17: the lane-by-lane search below, run on every lane, cost the step about 2 %)
+        for k in range(m):
+            chg[k] = 0
+        for j in range(nf):
+            for k in range(m):
+                chg[k] |= flags[j, k] ^ flags_prev[j, k]
         n_act = 0
         for k in range(m):   # events, peaks and recording, lane by lane
             if act[k] == 0:
@@ -907,22 +928,23 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
                 reason[k] = ix.STOP_THRESHOLD
                 continue
             a = which[k]
-            for j in range(nf):
-                if flags[j, k] != flags_prev[j, k]:
-                    e = n_ev[a]
-                    if e < ev_step.shape[1]:   # keep the event and go on (docstring)
-                        ev_step[a, e] = step0[k] + i
-                        for jj in range(nf):
-                            ev_flags[a, e, jj] = flags[jj, k]
-                            flags_prev[jj, k] = flags[jj, k]
-                        for jj in range(nx):
-                            ev_x[a, e, jj] = X[jj, k]
-                        n_ev[a] = e + 1
-                    else:
-                        act[k] = 0
-                        done[k] = i
-                        reason[k] = ix.STOP_WOW if j < ns else ix.STOP_STRUCT
-                    break
+            if chg[k] != 0:
+                for j in range(nf):
+                    if flags[j, k] != flags_prev[j, k]:
+                        e = n_ev[a]
+                        if e < ev_step.shape[1]:   # keep the event and go on (docstring)
+                            ev_step[a, e] = step0[k] + i
+                            for jj in range(nf):
+                                ev_flags[a, e, jj] = flags[jj, k]
+                                flags_prev[jj, k] = flags[jj, k]
+                            for jj in range(nx):
+                                ev_x[a, e, jj] = X[jj, k]
+                            n_ev[a] = e + 1
+                        else:
+                            act[k] = 0
+                            done[k] = i
+                            reason[k] = ix.STOP_WOW if j < ns else ix.STOP_STRUCT
+                        break
             if act[k] == 0:
                 continue
             n_act += 1
@@ -950,27 +972,29 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
             for k in range(m):
                 xt[j, k] = fma(dt, k3[j, k], X[j, k])
         eval_block_stage(xt_, T, dt, B, S, P, U, pmax, k4_, dS_tmp, dG_tmp, flags_tmp, thr_tmp, W, m)
+        # the step and its projections on every lane, stopped ones too, whose states are then
+        # put back from x_prev (issue 17: without a branch per lane the loops vectorise with no
+        # masked loads and stores, which are slow on AMD's processors; a stopped lane's
+        # derivatives may be anything, and error_model="numpy" raises nothing on them)
         for k in range(m):
             total[k] = 0.0
         for j in range(nx):
             for k in range(m):
-                if act[k] == 1:
-                    X[j, k] = rk4_sum(X[j, k], dt, k1[j, k], k2[j, k], k3[j, k], k4[j, k])
-                    total[k] += X[j, k]
+                X[j, k] = rk4_sum(X[j, k], dt, k1[j, k], k2[j, k], k3[j, k], k4[j, k])
+                total[k] += X[j, k]
         for k in range(m):
-            if act[k] == 1:
-                project_body(X, k)
+            project_body(X, k)
         for s in range(ns):
             for k in range(m):
-                if act[k] == 1:
-                    project_strut(X, k, S, s, B, dS)
+                project_strut(X, k, S, s, B, dS)
         for k in range(m):
-            if act[k] == 1 and not math.isfinite(total[k]):
+            if act[k] == 0 or not math.isfinite(total[k]):
                 for j in range(nx):
                     X[j, k] = x_prev[j, k]
-                act[k] = 0
-                done[k] = i
-                reason[k] = ix.STOP_NONFINITE
+                if act[k] == 1:
+                    act[k] = 0
+                    done[k] = i
+                    reason[k] = ix.STOP_NONFINITE
     for k in range(m):
         if act[k] == 1:
             done[k] = n_steps[k]
@@ -1226,7 +1250,8 @@ def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
                np.zeros((ix.N_GLOBAL_DIAG, _BLK)), np.zeros((nf, _BLK), dtype=np.int64),
                np.zeros((nf, _BLK), dtype=np.int64), np.zeros(_BLK, dtype=np.int64),
                np.zeros(_BLK, dtype=np.int64), np.zeros((N_W, _BLK)), np.zeros(_BLK),
-               np.zeros(_BLK, dtype=np.int64), np.zeros(_BLK), np.zeros((6, _BLK)), max(2, width // 4),
+               np.zeros(_BLK, dtype=np.int64), np.zeros(_BLK), np.zeros(_BLK, dtype=np.int64), np.zeros((6, _BLK)),
+               max(2, width // 4),
                ev_step, ev_flags, ev_x, n_ev, width)
     for k in range(m):
         a = which[k]

@@ -1,0 +1,104 @@
+"""``kernel.run_batch`` with aircraft that stop at different steps for every reason the loop
+has (their steps done, a pilot-caused threshold, a contact change with no room to keep it, a
+non-finite state) while the others of their block go on: each aircraft ends exactly as
+``run_aircraft`` leaves it alone (steps taken, reason, rows, state, peaks, flags), bit for bit.
+
+The block steps every lane, stopped ones too, and puts a stopped lane's state back afterwards
+(issue 17: the loops have no branch per lane); a lane must neither move after its stop nor
+disturb its neighbours. ``tests/test_sweep.py`` checks the same through the sweep's files for
+the states a sweep reaches; here the stops are chosen."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from sim_core.physics import kernel, layout as ix
+from sim_core.scenario import load_scenario
+from sim_core.simulation import Simulation
+
+REST = ROOT / "assets" / "scenarios" / "rest.toml"
+N_STEPS = 600
+EVERY = 10
+
+
+def _aircraft():
+    """(x, B, S, P, U, flags, n_steps) of 24 aircraft on the runway at rest, pushed down onto
+    their gear at different rates: some lifted clear (they stop at their touchdown: no event
+    buffer), some with a tire threshold the push passes some steps in, one with a state that
+    overflows, some with fewer steps than the others or flags that are wrong from the start; the
+    others run on."""
+    sim = Simulation(load_scenario(REST))
+    sim.advance(1000)   # settled on its gear
+    ns = len(sim.strut_names)
+    dS = np.zeros((ns, ix.N_STRUT_DIAG))
+    kernel.diagnostics(sim.x, sim.t, sim.B, sim.S, sim.P, sim.U, np.zeros_like(sim.x), dS,
+                       np.zeros(ix.N_GLOBAL_DIAG), sim.flags.copy())
+    static_N = dS[:, ix.D_F_TIRE].max()
+    assert static_N > 1e4 and np.all(sim.flags[:ns] == 1)   # resting on its wheels
+    out = []
+    for k in range(24):
+        x, S, flags = sim.x.copy(), sim.S.copy(), sim.flags.copy()
+        x[ix.W] = 0.3 + 0.05 * k   # down onto the gear [m/s]
+        n = N_STEPS
+        kind = k % 6
+        if kind == 1:   # a tire threshold, passed as the push compresses the gear
+            S[:, ix.SP_TH_TIRE] = static_N * (1.1 + 0.05 * k)
+        elif kind == 2:   # lifted clear, the flags saying so: stops at its touchdown
+            x[ix.X_D] -= 0.02 + 0.005 * k
+            flags[:ns] = 0
+        elif kind == 3:
+            n = 97 + 13 * k   # fewer steps than the others
+        elif kind == 4 and k == 4:   # overflows within the first step: undone, and stops
+            x[ix.U] = 1e200
+        elif kind == 5:   # the flags wrong from the start: a contact change at once
+            flags[0] = 1 - flags[0]
+        out.append((x, sim.B.copy(), S, sim.P.copy(), sim.U.copy(), flags, n))
+    return sim.dt, out
+
+
+def _alone(dt, a):
+    x, B, S, P, U, flags, n = a
+    x = x.copy()
+    flags = flags.copy()
+    rec = np.zeros((n // EVERY + 2, kernel.record_width(S.shape[0])))
+    peaks = np.zeros((S.shape[0], 2))
+    done, reason, nrec = kernel.run_aircraft(x, 0, n, dt, B, S, P, U, flags, EVERY, rec, 0, peaks, 0, 0.0, 0.0)
+    return done, reason, nrec, x, rec, peaks, flags
+
+
+@pytest.mark.parametrize("lane_cost", [0.0, kernel.BLOCK_LANE_COST])
+def test_aircraft_that_stop_in_a_block_end_as_they_do_alone(lane_cost):
+    dt, aircraft = _aircraft()
+    n = len(aircraft)
+    X = np.stack([a[0] for a in aircraft])
+    B = np.stack([a[1] for a in aircraft])
+    S = np.stack([a[2] for a in aircraft])
+    P = np.stack([a[3] for a in aircraft])
+    U = np.stack([a[4] for a in aircraft])
+    flags = np.stack([a[5] for a in aircraft])
+    n_steps = np.array([a[6] for a in aircraft], dtype=np.int64)
+    ns = S.shape[1]
+    rec = np.zeros((n, N_STEPS // EVERY + 2, kernel.record_width(ns)))
+    peaks = np.zeros((n, ns, 2))
+    out = np.zeros((n, 3), dtype=np.int64)
+    nf = flags.shape[1]
+    ev_step = np.zeros((n, 0), dtype=np.int64)   # no room: a contact change stops the aircraft
+    ev_flags = np.zeros((n, 0, nf), dtype=np.int64)
+    ev_x = np.zeros((n, 0, X.shape[1]))
+    n_ev = np.zeros(n, dtype=np.int64)
+    kernel.run_batch(X, np.zeros(n, dtype=np.int64), n_steps, dt, B, S, P, U, flags, EVERY, rec,
+                     np.zeros(n, dtype=np.int64), peaks, out, ev_step, ev_flags, ev_x, n_ev, lane_cost, 2)
+    reasons = set()
+    for k, a in enumerate(aircraft):
+        done, reason, nrec, x, rec1, peaks1, flags1 = _alone(dt, a)
+        reasons.add(reason)
+        assert tuple(out[k]) == (done, reason, nrec), k
+        assert np.array_equal(X[k].view(np.int64), x.view(np.int64)), k
+        assert np.array_equal(rec[k, :nrec].view(np.int64), rec1[:nrec].view(np.int64)), k
+        assert np.array_equal(peaks[k].view(np.int64), peaks1.view(np.int64)), k
+        assert np.array_equal(flags[k], flags1), k
+        assert np.all(np.isfinite(X[k])), k
+    # every way a lane stops, and lanes that run to the end, are in the batch
+    assert reasons == {ix.STOP_DONE, ix.STOP_THRESHOLD, ix.STOP_WOW, ix.STOP_NONFINITE}
+    assert (out[:, 0] == N_STEPS).sum() >= 3 and (out[:, 0] < N_STEPS).sum() >= 12
