@@ -568,21 +568,37 @@ def _near_edge(rec: np.ndarray, which: np.ndarray, first: np.ndarray, last: np.n
     ``rec[k, first[q]:last[q]]`` (t, then the state) or at its state ``X[k]``, comes within
     ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s`` apart) of a runway edge or end:
     ahead of the threshold, past the far end or off a side. All variants in one pass."""
-    n_rows = int(last.max()) if last.size else 0
+    return _near_edge_rows(rec, which, first, last, X, interval_s)
 
-    def state(j):   # state j at every variant's rows, then at its state X as one more row
-        return np.concatenate([rec[which, :n_rows, 1 + j], X[which, j, None]], axis=1)
 
-    # rows outside first..last are another launch's or not written (masked out)
-    r = np.arange(n_rows + 1)
-    valid = ((r[None, :] >= first[:, None]) & (r[None, :] < last[:, None])) | (r[None, :] == n_rows)
-    with np.errstate(all="ignore"):
-        pos_n, pos_e = state(ix.X_N), state(ix.X_E)
-        speed = np.sqrt(state(ix.U) ** 2 + state(ix.V) ** 2 + state(ix.W) ** 2)
-        room = np.minimum(np.minimum(pos_n, RUNWAY_LENGTH_M - pos_n), RUNWAY_WIDTH_M / 2 - np.abs(pos_e))
-        margin = NEAR_EDGE_M + 2.0 * speed * interval_s + 0.5 * NEAR_EDGE_ACCEL_MPS2 * interval_s ** 2
-        clear = room > margin   # (a non-finite state is near, too)
-    return np.any(valid & ~clear, axis=1)
+@njit(cache=True, nogil=True)
+def _centre_near(n, e, u, v, w, interval_s):
+    """Whether a centre at north ``n``, east ``e`` [m] moving at body velocity ``u, v, w``
+    [m/s] comes within ``NEAR_EDGE_M`` plus the travel in ``interval_s`` of a runway edge or
+    end (a non-finite value is near)."""
+    speed = math.sqrt(u * u + v * v + w * w)
+    if not (math.isfinite(n) and math.isfinite(e) and math.isfinite(speed)):
+        return True
+    room = min(min(n, RUNWAY_LENGTH_M - n), RUNWAY_WIDTH_M / 2 - abs(e))
+    margin = NEAR_EDGE_M + 2.0 * speed * interval_s + 0.5 * NEAR_EDGE_ACCEL_MPS2 * interval_s ** 2
+    return not room > margin
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _near_edge_rows(rec, which, first, last, X, interval_s):
+    """``_near_edge``'s pass, the variants shared among the cores; rows outside first..last
+    are another launch's or not written, and are not looked at."""
+    out = np.zeros(which.size, dtype=np.bool_)
+    for q in prange(which.size):
+        k = which[q]
+        near = _centre_near(X[k, ix.X_N], X[k, ix.X_E], X[k, ix.U], X[k, ix.V], X[k, ix.W], interval_s)
+        for r in range(first[q], last[q]):
+            if near:
+                break
+            near = _centre_near(rec[k, r, 1 + ix.X_N], rec[k, r, 1 + ix.X_E], rec[k, r, 1 + ix.U],
+                                rec[k, r, 1 + ix.V], rec[k, r, 1 + ix.W], interval_s)
+        out[q] = near
+    return out
 
 
 def _launch_metric_columns(rec: np.ndarray, which: np.ndarray, first: np.ndarray, last: np.ndarray,
@@ -605,14 +621,15 @@ def _launch_metric_columns(rec: np.ndarray, which: np.ndarray, first: np.ndarray
     return cols.reshape(len(which), n_rows, len(names)), small
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, parallel=True)
 def _rows_below(rec, which, first, last, bound):
     """For each variant ``k = which[q]``: whether every value of its rows
     ``rec[k, first[q]:last[q]]`` lies strictly between -``bound`` and ``bound`` (a NaN does
-    not). One pass over those rows only (numpy's max and min of the whole buffer took two)."""
+    not). One pass over those rows only (numpy's max and min of the whole buffer took two), the
+    variants shared among the cores."""
     out = np.ones(which.size, dtype=np.bool_)
     nc = rec.shape[2]
-    for q in range(which.size):
+    for q in prange(which.size):
         k = which[q]
         for r in range(first[q], last[q]):
             # a row's values without a branch each (the loop vectorises), the row then tested

@@ -451,3 +451,59 @@ def test_launch_metric_columns_flag_the_variants_with_rows_out_of_range():
     ok = rng.normal(size=(3, 5, record_width(3)))
     _cols, small = _launch_metric_columns(ok, np.arange(3), np.zeros(3, int), np.full(3, 5), struts, names)
     assert small.tolist() == [True, True, True]
+
+
+def _near_edge_by_numpy(rec, which, first, last, X, interval_s):
+    """The near-edge rule of ``sweep._near_edge``'s docstring, written with numpy over every row:
+    a centre (a row in first..last, or the state X) whose room to the nearest runway edge or end
+    is not more than NEAR_EDGE_M + 2 x speed x interval + half NEAR_EDGE_ACCEL_MPS2 x interval
+    squared (a non-finite value is near)."""
+    from sim_core.conditions import RUNWAY_LENGTH_M, RUNWAY_WIDTH_M
+    from sim_core.physics import layout as ix
+    from sim_core.sweep import NEAR_EDGE_ACCEL_MPS2, NEAR_EDGE_M
+    out = []
+    for q, k in enumerate(which):
+        rows = np.concatenate([rec[k, first[q]:last[q], 1:], X[k][None, :]])
+        n, e = rows[:, ix.X_N], rows[:, ix.X_E]
+        with np.errstate(all="ignore"):
+            speed = np.sqrt(rows[:, ix.U] ** 2 + rows[:, ix.V] ** 2 + rows[:, ix.W] ** 2)
+            room = np.minimum(np.minimum(n, RUNWAY_LENGTH_M - n), RUNWAY_WIDTH_M / 2 - np.abs(e))
+            margin = NEAR_EDGE_M + 2.0 * speed * interval_s + 0.5 * NEAR_EDGE_ACCEL_MPS2 * interval_s ** 2
+            out.append(bool(np.any(~(room > margin))))
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.sampled_from([0.01, 0.1]))
+def test_near_edge_flags_the_variants_the_rule_says(seed, interval_s):
+    """``sweep._near_edge`` (compiled, the variants shared among the cores) flags exactly the
+    variants that the rule, written out with numpy, flags: centres spread over the runway and
+    round its edges and ends, some moving fast, with NaNs and infinities among them, in the rows
+    of the launch or outside them (which do not count)."""
+    from sim_core.conditions import RUNWAY_LENGTH_M, RUNWAY_WIDTH_M
+    from sim_core.physics import layout as ix
+    from sim_core.physics.kernel import record_width
+    from sim_core.sweep import _near_edge
+    rng = np.random.default_rng(seed)
+    nv, nr = 9, 7
+    rec = rng.normal(size=(nv, nr, record_width(3)))
+    X = rng.normal(size=(nv, rec.shape[2] - 1))
+    for a in (rec[..., 1 + ix.X_N], X[..., ix.X_N]):
+        a[...] = rng.uniform(-5.0, RUNWAY_LENGTH_M + 5.0, size=a.shape)
+    for a in (rec[..., 1 + ix.X_E], X[..., ix.X_E]):
+        a[...] = rng.uniform(-RUNWAY_WIDTH_M / 2 - 5.0, RUNWAY_WIDTH_M / 2 + 5.0, size=a.shape)
+    for a in (rec[..., 1 + ix.U], X[..., ix.U]):
+        a[...] = rng.choice([0.0, 1.0, 80.0], size=a.shape) * rng.normal(size=a.shape)
+    # most centres well inside, so that both answers come up
+    inside = rng.random(size=(nv, nr)) < 0.85
+    rec[..., 1 + ix.X_N][inside] = RUNWAY_LENGTH_M / 2
+    rec[..., 1 + ix.X_E][inside] = 0.0
+    X[rng.random(nv) < 0.7, ix.X_N] = RUNWAY_LENGTH_M / 2
+    X[:, ix.X_E] *= rng.random(nv) < 0.3
+    for _ in range(2):
+        rec[rng.integers(nv), rng.integers(nr), 1 + rng.choice([ix.X_N, ix.X_E, ix.V])] = rng.choice([np.nan, np.inf])
+    first = rng.integers(0, nr, size=nv)
+    last = np.minimum(nr, first + rng.integers(0, nr, size=nv))
+    for which in (np.arange(nv), np.sort(rng.choice(nv, size=4, replace=False))):
+        got = _near_edge(rec, which, first[which], last[which], X, interval_s).tolist()
+        assert got == _near_edge_by_numpy(rec, which, first[which], last[which], X, interval_s)
