@@ -1,7 +1,8 @@
 """``kernel.run_batch`` with aircraft that stop at different steps for every reason the loop
 has (their steps done, a pilot-caused threshold, a contact change with no room to keep it, a
-non-finite state) while the others of their block go on: each aircraft ends exactly as
-``run_aircraft`` leaves it alone (steps taken, reason, rows, state, peaks, flags), bit for bit.
+non-finite state) while the others of their block go on, each from a step of its own (so
+that its rows fall at other steps of the loop than its neighbours'): each aircraft ends exactly
+as ``run_aircraft`` leaves it alone (steps taken, reason, rows, state, peaks, flags), bit for bit.
 
 The block steps every lane, stopped ones too, and puts a stopped lane's state back afterwards
 (issue 17: the loops have no branch per lane); a lane must neither move after its stop nor
@@ -57,13 +58,13 @@ def _aircraft():
     return sim.dt, out
 
 
-def _alone(dt, a):
+def _alone(dt, a, step0):
     x, B, S, P, U, flags, n = a
     x = x.copy()
     flags = flags.copy()
     rec = np.zeros((n // EVERY + 2, kernel.record_width(S.shape[0])))
     peaks = np.zeros((S.shape[0], 2))
-    done, reason, nrec = kernel.run_aircraft(x, 0, n, dt, B, S, P, U, flags, EVERY, rec, 0, peaks, 0, 0.0, 0.0)
+    done, reason, nrec = kernel.run_aircraft(x, step0, n, dt, B, S, P, U, flags, EVERY, rec, 0, peaks, 0, 0.0, 0.0)
     return done, reason, nrec, x, rec, peaks, flags
 
 
@@ -87,11 +88,13 @@ def test_aircraft_that_stop_in_a_block_end_as_they_do_alone(lane_cost):
     ev_flags = np.zeros((n, 0, nf), dtype=np.int64)
     ev_x = np.zeros((n, 0, X.shape[1]))
     n_ev = np.zeros(n, dtype=np.int64)
-    kernel.run_batch(X, np.zeros(n, dtype=np.int64), n_steps, dt, B, S, P, U, flags, EVERY, rec,
+    # each aircraft from a step of its own, so that their rows fall at different steps of the loop
+    step0 = 3 * np.arange(n, dtype=np.int64) + 1
+    kernel.run_batch(X, step0, n_steps, dt, B, S, P, U, flags, EVERY, rec,
                      np.zeros(n, dtype=np.int64), peaks, out, ev_step, ev_flags, ev_x, n_ev, lane_cost, 2)
     reasons = set()
     for k, a in enumerate(aircraft):
-        done, reason, nrec, x, rec1, peaks1, flags1 = _alone(dt, a)
+        done, reason, nrec, x, rec1, peaks1, flags1 = _alone(dt, a, int(step0[k]))
         reasons.add(reason)
         assert tuple(out[k]) == (done, reason, nrec), k
         assert np.array_equal(X[k].view(np.int64), x.view(np.int64)), k

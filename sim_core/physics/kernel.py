@@ -547,6 +547,9 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     a_ds, a_ds_tmp, a_dg, a_dg_tmp = dS.ctypes.data, dS_tmp.ctypes.data, dG.ctypes.data, dG_tmp.ctypes.data
     a_flags, a_flags_tmp = flags.ctypes.data, flags_tmp.ctypes.data
     to_edge_check = edge_every
+    # step % rec_every, kept by counting (-1: no recording): an integer division a step cost
+    # (issue 17, fourteenth round: single step x0.984-0.994, batch lane x0.97 at rest without it)
+    rec_phase = step0 % rec_every if rec_every > 0 else -1
     for i in range(n_steps):
         step = step0 + i
         t = step * dt
@@ -562,9 +565,11 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
                 peaks[s, 0] = dS[s, ix.D_F_OLEO, 0]
             if dS[s, ix.D_F_TIRE, 0] > peaks[s, 1]:
                 peaks[s, 1] = dS[s, ix.D_F_TIRE, 0]
-        if rec_every > 0 and step % rec_every == 0 and n_rec < rec.shape[1]:
+        if rec_phase == 0 and n_rec < rec.shape[1]:
             record_row(rec, 0, n_rec, t, X, 0, dG, dS, U)
             n_rec += 1
+        if rec_phase >= 0:
+            rec_phase = rec_phase + 1 if rec_phase + 1 < rec_every else 0
         for j in range(nx):
             x_prev[j, 0] = X[j, 0]
             xt[j, 0] = fma(half, k1[j, 0], X[j, 0])
@@ -854,7 +859,7 @@ def block_angles(W, B, m):
 @njit(**_NORC)
 def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, which, n_rec, peaks, done,
                reason, k1_, k2_, k3_, k4_, xt_, x_prev_, dS, dS_tmp, dG, dG_tmp, flags, flags_tmp, thr,
-               thr_tmp, W, T, act_, total_, chg_, pmax, min_active, ev_step, ev_flags, ev_x, n_ev, m):
+               thr_tmp, W, T, act_, total_, chg_, ph_, pmax, min_active, ev_step, ev_flags, ev_x, n_ev, m):
     """``run_aircraft``'s loop for the block's lanes, all advancing together: lane k is aircraft
     ``which[k]`` of ``rec`` and ``peaks``; a lane that stops (its steps done, an event, a
     non-finite state) keeps its state and the others go on. Fills ``done``, ``reason`` and
@@ -883,12 +888,15 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
     act = reshape_unchecked(act_, (_BLK,), (8,))
     total = reshape_unchecked(total_, (_BLK,), (8,))
     chg = reshape_unchecked(chg_, (_BLK,), (8,))
+    ph = reshape_unchecked(ph_, (_BLK,), (8,))
     ns = S.shape[0]
     nf = flags.shape[0]
     half = 0.5 * dt
     longest = 0
     for k in range(m):
         point_extent(P, pmax, k)
+        # (step0 + i) % rec_every, kept by counting (-1: no recording; see _run_lane)
+        ph[k] = step0[k] % rec_every if rec_every > 0 else -1
         act[k] = 1 if n_steps[k] > 0 else 0
         done[k] = 0
         reason[k] = ix.STOP_DONE
@@ -953,10 +961,11 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
                     peaks[a, s, 0] = dS[s, ix.D_F_OLEO, k]
                 if dS[s, ix.D_F_TIRE, k] > peaks[a, s, 1]:
                     peaks[a, s, 1] = dS[s, ix.D_F_TIRE, k]
-            step = step0[k] + i
-            if rec_every > 0 and step % rec_every == 0 and n_rec[k] < rec.shape[1]:
+            if ph[k] == 0 and n_rec[k] < rec.shape[1]:
                 record_row(rec, a, n_rec[k], T[k], X, k, dG, dS, U)
                 n_rec[k] += 1
+            if ph[k] >= 0:
+                ph[k] = ph[k] + 1 if ph[k] + 1 < rec_every else 0
         if n_act == 0:
             break
         for j in range(nx):
@@ -1250,8 +1259,8 @@ def _batch_block(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, 
                np.zeros((ix.N_GLOBAL_DIAG, _BLK)), np.zeros((nf, _BLK), dtype=np.int64),
                np.zeros((nf, _BLK), dtype=np.int64), np.zeros(_BLK, dtype=np.int64),
                np.zeros(_BLK, dtype=np.int64), np.zeros((N_W, _BLK)), np.zeros(_BLK),
-               np.zeros(_BLK, dtype=np.int64), np.zeros(_BLK), np.zeros(_BLK, dtype=np.int64), np.zeros((6, _BLK)),
-               max(2, width // 4),
+               np.zeros(_BLK, dtype=np.int64), np.zeros(_BLK), np.zeros(_BLK, dtype=np.int64),
+               np.zeros(_BLK, dtype=np.int64), np.zeros((6, _BLK)), max(2, width // 4),
                ev_step, ev_flags, ev_x, n_ev, width)
     for k in range(m):
         a = which[k]
