@@ -562,15 +562,6 @@ def batch_kernel_loaded() -> bool:
     return bool(run_batch.signatures)
 
 
-def _near_edge(rec: np.ndarray, which: np.ndarray, first: np.ndarray, last: np.ndarray, X: np.ndarray,
-               interval_s: float) -> np.ndarray:
-    """For each variant ``k = which[q]``: whether its centre, at any of its kernel record rows
-    ``rec[k, first[q]:last[q]]`` (t, then the state) or at its state ``X[k]``, comes within
-    ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s`` apart) of a runway edge or end:
-    ahead of the threshold, past the far end or off a side. All variants in one pass."""
-    return _near_edge_rows(rec, which, first, last, X, interval_s)
-
-
 @njit(cache=True, nogil=True)
 def _centre_near(n, e, u, v, w, interval_s):
     """Whether a centre at north ``n``, east ``e`` [m] moving at body velocity ``u, v, w``
@@ -585,9 +576,13 @@ def _centre_near(n, e, u, v, w, interval_s):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _near_edge_rows(rec, which, first, last, X, interval_s):
-    """``_near_edge``'s pass, the variants shared among the cores; rows outside first..last
-    are another launch's or not written, and are not looked at."""
+def _near_edge(rec, which, first, last, X, interval_s):
+    """For each variant ``k = which[q]``: whether its centre, at any of its kernel record rows
+    ``rec[k, first[q]:last[q]]`` (t, then the state) or at its state ``X[k]``, comes within
+    ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s`` apart) of a runway edge or end:
+    ahead of the threshold, past the far end or off a side. All variants in one pass, shared
+    among the cores; rows outside first..last are another launch's or not written, and are not
+    looked at."""
     out = np.zeros(which.size, dtype=np.bool_)
     for q in prange(which.size):
         k = which[q]
