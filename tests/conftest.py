@@ -8,6 +8,7 @@ import pytest
 from sim_core.runner import run_in_memory
 from sim_core.scenario import load_scenario, parse_set_args, scenario_from_dict
 from sim_core.simulation import Simulation
+from support import PAGE_TIMEOUT_MS
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "assets" / "scenarios"
@@ -62,8 +63,29 @@ def browser():
     from playwright.sync_api import sync_playwright
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        yield b
+        yield _PatientBrowser(b)
         b.close()
+
+
+class _PatientBrowser:
+    """The browser, whose pages and contexts wait ``support.PAGE_TIMEOUT_MS`` by default (a click
+    or a wait without a timeout of its own; Playwright's default is 30 s)."""
+
+    def __init__(self, browser):
+        self._browser = browser
+
+    def new_page(self, **kw):
+        page = self._browser.new_page(**kw)
+        page.set_default_timeout(PAGE_TIMEOUT_MS)
+        return page
+
+    def new_context(self, **kw):
+        ctx = self._browser.new_context(**kw)
+        ctx.set_default_timeout(PAGE_TIMEOUT_MS)
+        return ctx
+
+    def __getattr__(self, name):
+        return getattr(self._browser, name)
 
 
 def assert_thesis_rest_state(tel) -> None:

@@ -6,6 +6,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+# how long a browser test waits for a page to show what the station sent: a page with a 3D view
+# renders in software WebGL on a shared 2-core machine, and while it loads (or another page does)
+# it draws a frame every few seconds; Playwright's clicks and waits advance with its frames (a
+# click took 7-24 s there, measured with two busy processes). Slow, not stuck: a wait ends as soon
+# as its condition holds, so a long bound costs only a failing test its time.
+PAGE_TIMEOUT_MS = 90_000
 
 
 def free_port() -> int:

@@ -13,7 +13,7 @@ from sim_core.runner import run_scenario
 from sim_core.scenario import load_scenario
 from sim_core.telemetry import read_csv
 from station.debrief import DebriefView
-from support import ROOT, free_port
+from support import PAGE_TIMEOUT_MS, ROOT, free_port
 
 RUN = "20261216-120000-runway"
 
@@ -41,20 +41,20 @@ def test_debrief_jump_to_the_failure_and_scrub_to_the_end(debrief, browser, tmp_
     port = view.server.get_port()
     page = browser.new_page(viewport={"width": 1280, "height": 1000})
     page.goto(f"http://127.0.0.1:{port}/?fixedDpr=0.25")
-    page.get_by_role("button", name="Open the run").wait_for(timeout=30000)
+    page.get_by_role("button", name="Open the run").wait_for(timeout=PAGE_TIMEOUT_MS)
     page.get_by_label("Run", exact=True).click()
     page.get_by_role("option", name=RUN, exact=True).click()
     page.get_by_role("button", name="Open the run").click()
-    page.get_by_text(f"{RUN}").first.wait_for(timeout=10000)
+    page.get_by_text(f"{RUN}").first.wait_for(timeout=PAGE_TIMEOUT_MS)
     page.wait_for_function("document.body.innerText.includes('FAIL') || document.body.innerText.includes('PASS')",
-                           timeout=15000)
+                           timeout=PAGE_TIMEOUT_MS)
 
     # jump to the failure from the event list
     page.get_by_label("Jump to event").click()
     page.get_by_role("option").filter(has_text="FAILURE").first.click()
     page.get_by_role("button", name="Jump", exact=True).click()
     page.wait_for_function("document.body.innerText.includes('(stopped)') && "
-                           "/t\\s+2\\.0 s/.test(document.body.innerText)", timeout=10000)
+                           "/t\\s+2\\.0 s/.test(document.body.innerText)", timeout=PAGE_TIMEOUT_MS)
     page.wait_for_timeout(500)
     body = page.inner_text("body")
     page.screenshot(path=str(tmp_path / "debrief_failure.png"))
@@ -73,7 +73,7 @@ def test_debrief_jump_to_the_failure_and_scrub_to_the_end(debrief, browser, tmp_
     slider = page.get_by_role("slider").first
     slider.focus()
     page.keyboard.press("End")
-    page.wait_for_function(f"document.body.innerText.includes('x {tel['x_m'][-1]:.1f} m')", timeout=10000)
+    page.wait_for_function(f"document.body.innerText.includes('x {tel['x_m'][-1]:.1f} m')", timeout=PAGE_TIMEOUT_MS)
     body = page.inner_text("body")
     page.screenshot(path=str(tmp_path / "debrief_end.png"))
     assert number(body, "Position x") == pytest.approx(tel["x_m"][-1], abs=0.051)

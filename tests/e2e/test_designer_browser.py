@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from sim_core.scenario import load_scenario
-from support import ROOT, start_station
+from support import PAGE_TIMEOUT_MS, ROOT, start_station
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +18,7 @@ def station(tmp_path_factory):
 def open_designer(browser, station, tab):
     page = browser.new_page(viewport={"width": 1280, "height": 1000})
     page.goto(f"http://127.0.0.1:{station.designer_port}/?fixedDpr=0.25")
-    page.get_by_role("tab", name=tab).click(timeout=30000)
+    page.get_by_role("tab", name=tab).click(timeout=PAGE_TIMEOUT_MS)
     return page
 
 
@@ -41,7 +41,7 @@ def set_number(page, label, value, nth=0):
 def test_spring_change_runs_and_plots(station, browser, tmp_path):
     view = station.designer_view
     page = open_designer(browser, station, "Aircraft")
-    page.get_by_text("Strut: left").click(timeout=30000)
+    page.get_by_text("Strut: left").click(timeout=PAGE_TIMEOUT_MS)
     set_number(page, "k_oleo_N_per_m [N/m]", 900000, nth=1)   # nose, left, right: the left one
     page.wait_for_timeout(1000)
     assert view.ac_raw["gear"]["left"]["k_oleo_N_per_m"] == 900000.0
@@ -64,7 +64,7 @@ def test_negative_tire_radius_is_refused_with_the_fields_error(station, browser)
     page = open_designer(browser, station, "Aircraft")
     before = view.ac_raw["gear"]["nose"]["tire_radius_m"]
     set_number(page, "tire_radius_m [m]", -0.2, nth=0)
-    page.get_by_text("gear.nose.tire_radius_m", exact=False).first.wait_for(timeout=10000)
+    page.get_by_text("gear.nose.tire_radius_m", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)
     assert view.ac_raw["gear"]["nose"]["tire_radius_m"] == before
     assert "tire_radius_m" in view.gui_status.content and "-0.2" in view.gui_status.content
     page.close()

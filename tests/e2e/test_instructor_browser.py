@@ -7,7 +7,7 @@ import json
 import pytest
 
 from sim_core.scenario import load_scenario, scenario_from_dict
-from support import ROOT, start_station
+from support import PAGE_TIMEOUT_MS, ROOT, start_station
 
 
 def make_station(tmp_path, scen, require_token=None):
@@ -33,7 +33,7 @@ def test_realtime_nose_blowout_reaches_the_sim_within_two_steps(browser, tmp_pat
     st = make_station(tmp_path, load_scenario(ROOT / "assets/scenarios/half_thrust.toml"))
     try:
         page = open_instructor(browser, st)
-        page.get_by_role("button", name="Real-time failures").click(timeout=30000)
+        page.get_by_role("button", name="Real-time failures").click(timeout=PAGE_TIMEOUT_MS)
         page.get_by_role("button", name="Continue to the control module").click()
         pick(page, "Failure location", "Nose")
         pick(page, "Failure type", "Tire blowout")
@@ -67,7 +67,7 @@ def test_predetermined_failure_two_seconds_after_touchdown(browser, tmp_path):
     st = make_station(tmp_path, scen)
     try:
         page = open_instructor(browser, st)
-        page.get_by_role("button", name="Predetermined failures").click(timeout=30000)
+        page.get_by_role("button", name="Predetermined failures").click(timeout=PAGE_TIMEOUT_MS)
         page.get_by_role("button", name="Nose").click()
         pick(page, "Failure type", "Tire lost")
         page.get_by_role("button", name="Load failure", exact=True).click()
@@ -94,24 +94,24 @@ def test_lesson_upload_is_checked(browser, tmp_path):
     st = make_station(tmp_path, load_scenario(ROOT / "assets/scenarios/rest.toml"))
     try:
         page = open_instructor(browser, st)
-        page.get_by_role("button", name="Predetermined failures").click(timeout=30000)
+        page.get_by_role("button", name="Predetermined failures").click(timeout=PAGE_TIMEOUT_MS)
         page.get_by_role("button", name="No predetermined failure").click()
         page.get_by_role("button", name="Continue to the flight condition").click()
         page.get_by_role("button", name="Continue to the control module").click()
         bad = tmp_path / "bad.toml"
         bad.write_text("[[failures]]\nstrut = 'left'\nkind = 'shimmy'\nseverity = 0.1\nfrequency_hz = 5.0\n")
         page.locator("input[type=file]").set_input_files(str(bad))
-        page.get_by_text("steerable", exact=False).first.wait_for(timeout=10000)
+        page.get_by_text("steerable", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)
         huge = tmp_path / "huge.toml"
         huge.write_text("# " + "x" * 400_000 + "\n")
         page.locator("input[type=file]").set_input_files(str(huge))
-        page.get_by_text("at most 256 KiB", exact=False).first.wait_for(timeout=10000)
+        page.get_by_text("at most 256 KiB", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)
         assert st.instructor_view.flow.loaded == []       # nothing changed
         assert st.sim.is_alive()
         good = tmp_path / "good.toml"
         good.write_text("[[failures]]\nstrut = 'left'\nkind = 'oleo_spring'\nseverity = 0.5\n")
         page.locator("input[type=file]").set_input_files(str(good))
-        page.get_by_text("Lesson loaded", exact=False).first.wait_for(timeout=10000)
+        page.get_by_text("Lesson loaded", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)
         assert [f.kind for f in st.instructor_view.flow.loaded] == ["oleo_spring"]
         page.close()
     finally:
@@ -123,10 +123,10 @@ def test_token_gate_refuses_a_wrong_token(browser, tmp_path):
     try:
         page = open_instructor(browser, st)
         box = page.get_by_role("dialog").locator("input").first
-        box.wait_for(timeout=30000)
+        box.wait_for(timeout=PAGE_TIMEOUT_MS)
         box.fill("not-the-token")
         page.get_by_role("button", name="Enter").click()
-        page.get_by_text("Access refused", exact=False).first.wait_for(timeout=10000)
+        page.get_by_text("Access refused", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)
         assert st.instructor_view.refused == 1
         assert "Predetermined failures" not in page.inner_text("body")
         assert "Exercise" not in page.inner_text("body")
@@ -135,11 +135,11 @@ def test_token_gate_refuses_a_wrong_token(browser, tmp_path):
         assert len(st.scenes) == 1 and not st.instructor_view.clients
         box.fill(st.instructor_view.token)
         page.get_by_role("button", name="Enter").click()       # at once: too soon, not tried
-        page.get_by_text("Wait a second", exact=False).first.wait_for(timeout=10000)
+        page.get_by_text("Wait a second", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)
         assert st.instructor_view.refused == 1
         page.wait_for_timeout(1200)
         page.get_by_role("button", name="Enter").click()
-        page.get_by_role("button", name="Real-time failures").wait_for(timeout=10000)
+        page.get_by_role("button", name="Real-time failures").wait_for(timeout=PAGE_TIMEOUT_MS)
         assert [e.get("scene") is not None for e in st.instructor_view.clients.values()] == [True]
         page.close()
     finally:
@@ -154,7 +154,7 @@ def test_runway_and_wind_change_live_and_go_into_the_next_start(browser, tmp_pat
     st = make_station(tmp_path, load_scenario(ROOT / "assets/scenarios/half_thrust.toml"))
     try:
         page = open_instructor(browser, st)
-        page.get_by_role("button", name="Real-time failures").click(timeout=30000)
+        page.get_by_role("button", name="Real-time failures").click(timeout=PAGE_TIMEOUT_MS)
         page.get_by_role("button", name="Continue to the control module").click()
         page.get_by_text("Runway and wind", exact=True).first.click()
         pick(page, "Runway surface", "ice")
@@ -170,8 +170,8 @@ def test_runway_and_wind_change_live_and_go_into_the_next_start(browser, tmp_pat
         assert rw and "ice" in rw[0]["text"]
         wind = [e for e in events(run_dir) if e["type"] == "command" and e.get("action") == "wind"]
         assert wind                                             # the wind is set with it
-        page.get_by_text("RUNWAY now", exact=False).first.wait_for(timeout=10000)   # the event log
-        page.get_by_text("Now:", exact=False).first.wait_for(timeout=10000)
+        page.get_by_text("RUNWAY now", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)   # the event log
+        page.get_by_text("Now:", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)
         assert "ice" in st.sim.frame.runway.describe()
         # into the next Start
         page.get_by_label("Use at Start and in lessons").check()

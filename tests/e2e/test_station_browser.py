@@ -9,7 +9,7 @@ import pytest
 
 from sim_core.commands import SetControls
 from sim_core.scenario import load_scenario
-from support import ROOT, start_station
+from support import PAGE_TIMEOUT_MS, ROOT, start_station
 
 
 @pytest.fixture()
@@ -22,17 +22,19 @@ def station(tmp_path):
 def open_page(browser, port):
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     page.goto(f"http://127.0.0.1:{port}/?fixedDpr=0.25")
-    page.get_by_text("Throttle", exact=True).first.wait_for(timeout=30000)
+    page.get_by_text("Throttle", exact=True).first.wait_for(timeout=PAGE_TIMEOUT_MS)
     page.wait_for_timeout(1000)
     return page
 
 
-def wait_until(page, pred, timeout_s=10.0):
-    for _ in range(int(timeout_s / 0.1)):
+def wait_until(page, pred, timeout_s=PAGE_TIMEOUT_MS / 1000):
+    """Poll ``pred`` (which may read the page) until it holds or ``timeout_s`` of wall time pass."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
         if pred():
             return True
         page.wait_for_timeout(100)
-    return False
+    return bool(pred())
 
 
 def slider_value(page, label) -> float:
@@ -48,7 +50,7 @@ def test_stop_then_a_key_then_start_gives_a_running_new_run(station, browser):
     page.keyboard.press("t")                         # a control after Stop: refused, not fatal
     page.wait_for_timeout(500)
     assert station.sim.is_alive()
-    page.get_by_text("press Start", exact=False).first.wait_for(timeout=5000)
+    page.get_by_text("press Start", exact=False).first.wait_for(timeout=PAGE_TIMEOUT_MS)
     page.get_by_role("button", name="Start / Restart").click()
     assert wait_until(page, lambda: station.sim.frame.status == "running" and station.sim.frame.run.run_id != first)
     step = station.sim.frame.snap.step
@@ -62,8 +64,8 @@ def test_trainee_page_cannot_shut_the_station_down(station, browser):
     assert "shut down" not in page.inner_text("body").lower()
     inst = browser.new_page(viewport={"width": 1280, "height": 900})
     inst.goto(f"http://127.0.0.1:{station.ports[1]}/?fixedDpr=0.25")
-    inst.get_by_role("button", name="Real-time failures").click(timeout=30000)
-    inst.get_by_role("button", name="Continue to the control module").wait_for(timeout=10000)
+    inst.get_by_role("button", name="Real-time failures").click(timeout=PAGE_TIMEOUT_MS)
+    inst.get_by_role("button", name="Continue to the control module").wait_for(timeout=PAGE_TIMEOUT_MS)
     assert not station.stop_event.is_set()
     page.close()
     inst.close()
@@ -106,7 +108,7 @@ def test_gamepad_in_the_trainee_page_reaches_the_recorded_inputs(station, browse
     ctx.add_init_script(FAKE_PAD)
     page = ctx.new_page()
     page.goto(f"http://127.0.0.1:{station.ports[0]}/?fixedDpr=0.25")
-    page.wait_for_selector("iframe[title='Flight controls']", state="attached", timeout=30000)
+    page.wait_for_selector("iframe[title='Flight controls']", state="attached", timeout=PAGE_TIMEOUT_MS)
     frame = None
     want = f":{station.inputs.port}/"
     for _ in range(300):                       # the input page's frame, once its document loaded
@@ -115,7 +117,7 @@ def test_gamepad_in_the_trainee_page_reaches_the_recorded_inputs(station, browse
             break
         page.wait_for_timeout(100)
     assert frame is not None, [f.url for f in page.frames]
-    frame.wait_for_function("() => window.__lgInput && window.__lgInput.clientId", timeout=20000)
+    frame.wait_for_function("() => window.__lgInput && window.__lgInput.clientId", timeout=PAGE_TIMEOUT_MS)
     run_dir = station.sim.run_dirs[-1]
 
     def elevators():
@@ -149,7 +151,7 @@ def test_held_brakes_release_to_the_pedals_before(station, browser):
     page.keyboard.press("b")
     assert wait_until(page, lambda: (1.0, 1.0) in brakes())
     held = brakes().index((1.0, 1.0))
-    assert wait_until(page, lambda: (0.2, 0.2) in brakes()[held:], timeout_s=5.0), brakes()
-    assert wait_until(page, lambda: station.sim.frame.controls["brake_left"] == 0.2, timeout_s=5.0)
+    assert wait_until(page, lambda: (0.2, 0.2) in brakes()[held:]), brakes()
+    assert wait_until(page, lambda: station.sim.frame.controls["brake_left"] == 0.2)
     assert station.sim.frame.controls["brake_right"] == 0.2
     page.close()

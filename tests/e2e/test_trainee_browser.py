@@ -11,7 +11,7 @@ import pytest
 
 from sim_core.scenario import load_scenario
 from sim_core.telemetry import read_csv
-from support import ROOT, start_station
+from support import PAGE_TIMEOUT_MS, ROOT, start_station
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +31,8 @@ def canvas_is_drawn(png: bytes) -> bool:
 def test_trainee_page_draws_and_throttle_accelerates(station, browser, tmp_path):
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     page.goto(f"http://127.0.0.1:{station.ports[0]}/?fixedDpr=0.5")
-    page.wait_for_selector("canvas", timeout=30000)
-    page.get_by_text("Throttle", exact=True).first.wait_for(timeout=30000)
+    page.wait_for_selector("canvas", timeout=PAGE_TIMEOUT_MS)
+    page.get_by_text("Throttle", exact=True).first.wait_for(timeout=PAGE_TIMEOUT_MS)
     page.wait_for_timeout(3000)
     canvas = page.locator("canvas").first
     shot = canvas.screenshot()
@@ -72,7 +72,7 @@ def test_trainee_page_draws_and_throttle_accelerates(station, browser, tmp_path)
 def test_trainee_page_has_no_failure_controls(station, browser):
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     page.goto(f"http://127.0.0.1:{station.ports[0]}/?fixedDpr=0.5")
-    page.get_by_text("Throttle", exact=True).first.wait_for(timeout=30000)
+    page.get_by_text("Throttle", exact=True).first.wait_for(timeout=PAGE_TIMEOUT_MS)
     text = page.inner_text("body").lower()
     for word in ("failure", "severity", "blowout", "shimmy", "jam", "sever", "threshold", "instructor"):
         assert word not in text, word
