@@ -12,6 +12,11 @@ no per-variant files) takes at most 0.3 of the wall time of the same 100 variant
 aircraft at a time (the sum of ``physics_wall_s`` of each variant run alone, in this process,
 recording as the runner does); measured pair by pair, interleaved.
 
+The metrics-only sweep is also run with its kernel on one core (``numba.set_num_threads(1)``)
+in each repeat: the kernel's time on one core over its time on all cores is printed, as a reading
+of how much of the second core the sweep had (the shared machine's second core is at times
+slower than the first, and the ratio above carries that).
+
 The machine is shared: every figure is the median over the repeats, printed with the load
 average; the process CPU time (all threads) is less sensitive to other people's work than the
 wall time and is printed next to it.
@@ -29,6 +34,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -117,11 +123,17 @@ def main() -> int:
     one_sweep(2, metrics_only=True)
     one_run()
     singles_physics(2)
-    sweeps, runs, clis, monly, singles = [], [], [], [], []
+    sweeps, runs, clis, monly, singles, one_core = [], [], [], [], [], []
     for _ in range(args.repeats):   # interleaved, so a busy spell hits all alike
         sweeps.append(one_sweep(n))
         monly.append(one_sweep(n, metrics_only=True))
         singles.append(singles_physics(n))
+        threads = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            one_core.append(one_sweep(n, metrics_only=True)["kernel_wall_s"])
+        finally:
+            numba.set_num_threads(threads)
         runs.append(one_run())
         if not args.no_cli:
             clis.append(one_cli_run())
@@ -152,6 +164,9 @@ def main() -> int:
     print(f"ratio metrics-only sweep wall / single-aircraft physics: {mo_ratio:.2f} "
           f"(median of {len(mo_ratios)} interleaved pairs; min {min(mo_ratios):.2f}, max {max(mo_ratios):.2f}; "
           f"target <= {TARGET_METRICS_ONLY_RATIO:g})")
+    speedups = [c / m["kernel_wall_s"] for c, m in zip(one_core, monly)]
+    print(f"its kernel on one core / on all {numba.get_num_threads()}: {statistics.median(speedups):.2f} "
+          f"(median of {len(speedups)}; min {min(speedups):.2f}, max {max(speedups):.2f})")
     ok_total = total < TARGET_TOTAL_S
     ok_ratio = per_variant <= single
     ok_mo = mo_ratio <= TARGET_METRICS_ONLY_RATIO
