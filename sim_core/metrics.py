@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 # Fraction of the largest deviation a swing must exceed on both sides to count as a crossing
 # (model choice: well above numerical noise, below the 3rd-4th peak of a zeta = 0.2 response).
@@ -49,74 +50,228 @@ METRIC_NAMES = ("settled_pitch_deg", "settled_h_cg_m", "settled_force_N", "peak_
                 "peak_tire_force_N", "overshoot", "settling_time_s", "frequency_hz")
 
 
-def settled_mean(t_s: np.ndarray, x: np.ndarray, settle_fraction: float = 0.1) -> float:
-    """Mean of ``x`` over the samples in the last ``settle_fraction`` of the time span."""
-    t = np.asarray(t_s, dtype=float)
-    x = np.asarray(x, dtype=float)
+# The metrics are computed by compiled code (issue 17: a 100-variant sweep spent about 40 ms in
+# some 30 numpy calls per variant on 1500-sample signals). Each function does the same float
+# operations in the same order as the numpy expression its docstring gives, so the results are
+# the same to the bit (tests/test_metrics.py compares them with those expressions): sums are
+# numpy's pairwise summation (``_pairwise_sum``), the rest is elementwise or exact (max, sort).
+
+@njit(cache=True, nogil=True)
+def _block_sum(a, lo, n):
+    """numpy's sum of at most 128 values ``a[lo:lo + n]``: one by one from -0.0 below 8, else
+    in 8 interleaved accumulators and the rest one by one."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, nogil=True)
+def _pairwise_sum(a, lo, n):
+    """``np.add.reduce(a[lo:lo + n])`` of a float64 array, with numpy's additions in numpy's
+    order: its pairwise summation, a run longer than 128 the sum of its two halves (the first
+    a multiple of 8 long), each summed the same way. Written with a stack of its own, not as a
+    recursive function (numba's cache cannot load a recursive one)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    # frames (start, length, next child to visit); values of the children summed so far
+    f_lo = np.empty(64, dtype=np.int64)
+    f_n = np.empty(64, dtype=np.int64)
+    f_state = np.empty(64, dtype=np.int64)
+    vals = np.empty(64)
+    sp = 0
+    nv = 0
+    f_lo[0], f_n[0], f_state[0] = lo, n, 0
+    sp = 1
+    while sp > 0:
+        top = sp - 1
+        m = f_n[top]
+        if m <= 128:
+            vals[nv] = _block_sum(a, f_lo[top], m)
+            nv += 1
+            sp -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if f_state[top] == 0:        # the first half
+            f_state[top] = 1
+            f_lo[sp], f_n[sp], f_state[sp] = f_lo[top], half, 0
+            sp += 1
+        elif f_state[top] == 1:      # then the second
+            f_state[top] = 2
+            f_lo[sp], f_n[sp], f_state[sp] = f_lo[top] + half, m - half, 0
+            sp += 1
+        else:                        # both done: their sum
+            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
+            nv -= 1
+            sp -= 1
+    return vals[0]
+
+
+@njit(cache=True, nogil=True)
+def _settled_mean(t, x, settle_fraction):
     t_from = t[-1] - settle_fraction * (t[-1] - t[0])
-    return float(np.mean(x[t >= t_from]))
+    sel = np.empty(x.size)
+    n = 0
+    for i in range(x.size):
+        if t[i] >= t_from:
+            sel[n] = x[i]
+            n += 1
+    if n == 0:
+        return np.nan
+    return _pairwise_sum(sel, 0, n) / n
+
+
+def _floats(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float)
+
+
+def settled_mean(t_s: np.ndarray, x: np.ndarray, settle_fraction: float = 0.1) -> float:
+    """Mean of ``x`` over the samples in the last ``settle_fraction`` of the time span:
+    ``np.mean(x[t >= t[-1] - settle_fraction * (t[-1] - t[0])])``."""
+    return float(_settled_mean(_floats(t_s), _floats(x), float(settle_fraction)))
+
+
+@njit(cache=True, nogil=True)
+def _overshoot(x, x_settled):
+    scale = 0.0
+    top = -np.inf
+    for v in x:
+        scale = max(scale, abs(v))
+        top = max(top, v)
+    if abs(x_settled) <= LEVEL_EPS * scale or scale == 0.0:
+        return 0.0
+    return (top - x_settled) / abs(x_settled)
 
 
 def overshoot(x: np.ndarray, x_settled: float) -> float:
     """``(max(x) - x_settled) / |x_settled|``; 0 when there is no settled level (see module)."""
-    x = np.asarray(x, dtype=float)
-    scale = float(np.max(np.abs(x)))
-    if abs(x_settled) <= LEVEL_EPS * scale or scale == 0.0:
-        return 0.0
-    return float((np.max(x) - x_settled) / abs(x_settled))
+    return float(_overshoot(_floats(x), float(x_settled)))
+
+
+@njit(cache=True, nogil=True)
+def _settling_time(t, x, x_settled, band):
+    half_width = band * abs(x_settled)
+    i = x.size - 1
+    while i >= 0 and not abs(x[i] - x_settled) > half_width:
+        i -= 1
+    if i < 0:
+        return t[0]
+    if i == t.size - 1:
+        return t[-1]
+    # dev[i] > half_width >= dev[i + 1]: the band edge lies between samples i and i + 1
+    d0, d1 = abs(x[i] - x_settled), abs(x[i + 1] - x_settled)
+    frac = (d0 - half_width) / (d0 - d1)
+    return t[i] + frac * (t[i + 1] - t[i])
 
 
 def settling_time(t_s: np.ndarray, x: np.ndarray, x_settled: float, band: float = 0.05) -> float:
     """Last time ``x`` is outside ``x_settled +- band |x_settled|`` (interpolated; see module)."""
-    t = np.asarray(t_s, dtype=float)
-    dev = np.abs(np.asarray(x, dtype=float) - x_settled)
-    half_width = band * abs(x_settled)
-    outside = np.flatnonzero(dev > half_width)
-    if outside.size == 0:
-        return float(t[0])
-    i = int(outside[-1])
-    if i == t.size - 1:
-        return float(t[-1])
-    # dev[i] > half_width >= dev[i + 1]: the band edge lies between samples i and i + 1
-    frac = (dev[i] - half_width) / (dev[i] - dev[i + 1])
-    return float(t[i] + frac * (t[i + 1] - t[i]))
+    return float(_settling_time(_floats(t_s), _floats(x), float(x_settled), float(band)))
+
+
+@njit(cache=True, nogil=True)
+def _zero_crossings(t, dev, h):
+    out = np.empty(dev.size)
+    n_out = 0
+    last_side = 0     # the side of the last sample beyond +-h (0: none yet), and its index
+    last = -1
+    for i in range(dev.size):
+        d = dev[i]
+        side = 1 if d >= h else (-1 if d <= -h else 0)
+        if side == 0:
+            continue
+        if last_side != 0 and side != last_side:
+            # the swing from sample ``last`` to ``i``: its last sign change
+            j = i - 1
+            while j > last and (dev[j] < 0.0) == (dev[j + 1] < 0.0):
+                j -= 1
+            out[n_out] = t[j] + dev[j] / (dev[j] - dev[j + 1]) * (t[j + 1] - t[j])
+            n_out += 1
+        last_side = side
+        last = i
+    return out[:n_out]
 
 
 def zero_crossings(t_s: np.ndarray, dev: np.ndarray, h: float) -> np.ndarray:
     """Times where ``dev`` swings through zero from beyond ``-h`` to beyond ``+h`` or back,
-    each located at the last sign change of the swing by linear interpolation."""
-    t = np.asarray(t_s, dtype=float)
-    dev = np.asarray(dev, dtype=float)
-    side = np.where(dev >= h, 1, np.where(dev <= -h, -1, 0))
-    beyond = np.flatnonzero(side)
-    if beyond.size < 2:
-        return np.zeros(0)
-    swings = np.flatnonzero(side[beyond[1:]] != side[beyond[:-1]])
-    out = np.empty(swings.size)
-    for n, s in enumerate(swings):
-        a, b = int(beyond[s]), int(beyond[s + 1])     # last sample beyond one side, first beyond the other
-        seg = dev[a:b + 1]
-        change = np.flatnonzero((seg[1:] < 0.0) != (seg[:-1] < 0.0))
-        j = a + int(change[-1])                        # one of dev[j], dev[j + 1] < 0 <= the other
-        out[n] = t[j] + dev[j] / (dev[j] - dev[j + 1]) * (t[j + 1] - t[j])
-    return out
+    each located at the last sign change of the swing by linear interpolation (``h`` >= 0)."""
+    if not h >= 0.0:
+        raise ValueError(f"zero_crossings: h must be >= 0, got {h!r}")
+    return _zero_crossings(_floats(t_s), _floats(dev), float(h))
 
 
-def oscillation_frequency(t_s: np.ndarray, x: np.ndarray, x_settled: float) -> float:
-    """Dominant frequency [Hz] of ``x`` about ``x_settled`` from its zero crossings (module)."""
-    dev = np.asarray(x, dtype=float) - x_settled
-    biggest = float(np.max(np.abs(dev)))
+@njit(cache=True, nogil=True)
+def _oscillation_frequency(t, x, x_settled):
+    dev = np.empty(x.size)
+    biggest = 0.0
+    for i in range(x.size):
+        dev[i] = x[i] - x_settled
+        biggest = max(biggest, abs(dev[i]))
     h = max(HYSTERESIS_FRACTION * biggest, LEVEL_FLOOR * abs(x_settled))
     if biggest == 0.0 or biggest < h:
         return 0.0
-    tc = zero_crossings(t_s, dev, h)
+    tc = _zero_crossings(t, dev, h)
     if tc.size < 2:
         return 0.0
     if tc.size == 2:
         period = 2.0 * (tc[1] - tc[0])
-    else:
-        period = float(np.median(tc[2:] - tc[:-2]))
-    return float(1.0 / period) if period > 0.0 else 0.0
+    else:   # np.median of the full cycles: the middle one, or the mean of the middle two
+        cycles = np.sort(tc[2:] - tc[:-2])
+        m = cycles.size
+        period = cycles[m // 2] if m % 2 == 1 else (cycles[m // 2 - 1] + cycles[m // 2]) / 2.0
+    return 1.0 / period if period > 0.0 else 0.0
+
+
+def oscillation_frequency(t_s: np.ndarray, x: np.ndarray, x_settled: float) -> float:
+    """Dominant frequency [Hz] of ``x`` about ``x_settled`` from its zero crossings (module)."""
+    return float(_oscillation_frequency(_floats(t_s), _floats(x), float(x_settled)))
+
+
+@njit(cache=True, nogil=True)
+def _checks(t, signals):
+    """0 if ``t`` increases and every value of ``t`` and ``signals`` (rows) is finite; 1 if
+    ``t`` does not increase, 2 if a value is not finite (the first found, in that order)."""
+    for i in range(t.size - 1):
+        if not t[i + 1] - t[i] > 0.0:
+            return 1
+    for i in range(t.size):
+        if not np.isfinite(t[i]):
+            return 2
+    for r in range(signals.shape[0]):
+        for i in range(signals.shape[1]):
+            if not np.isfinite(signals[r, i]):
+                return 2
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def _response(t, f, pitch, h, settle_fraction, band):
+    f_ss = _settled_mean(t, f, settle_fraction)
+    peak = -np.inf
+    for v in f:
+        peak = max(peak, v)
+    return (_settled_mean(t, pitch, settle_fraction), _settled_mean(t, h, settle_fraction), f_ss, peak,
+            _overshoot(f, f_ss), _settling_time(t, f, f_ss, band), _oscillation_frequency(t, f, f_ss))
 
 
 def response_metrics(t_s, force_N, pitch_deg, h_cg_m, tire_force_N=None, *,
@@ -147,18 +302,15 @@ def response_metrics(t_s, force_N, pitch_deg, h_cg_m, tire_force_N=None, *,
         raise ValueError("response_metrics needs at least two samples")
     if any(s.shape != t.shape for s in signals):
         raise ValueError("response_metrics: every signal must have one value per sample time")
-    if not np.all(np.diff(t) > 0.0):
+    t = np.ascontiguousarray(t)
+    rows = np.stack(signals)
+    problem = _checks(t, rows)
+    if problem == 1:
         raise ValueError("response_metrics: sample times must increase")
-    if not all(np.all(np.isfinite(s)) for s in [t, *signals]):
+    if problem == 2:
         raise ValueError("response_metrics: the signals must be finite")
-    f_ss = settled_mean(t, f, settle_fraction)
-    return {
-        "settled_pitch_deg": settled_mean(t, signals[1], settle_fraction),
-        "settled_h_cg_m": settled_mean(t, signals[2], settle_fraction),
-        "settled_force_N": f_ss,
-        "peak_strut_force_N": float(np.max(f)),
-        "peak_tire_force_N": float(np.max(signals[3])) if tire_force_N is not None else math.nan,
-        "overshoot": overshoot(f, f_ss),
-        "settling_time_s": settling_time(t, f, f_ss, band),
-        "frequency_hz": oscillation_frequency(t, f, f_ss),
-    }
+    values = _response(t, rows[0], rows[1], rows[2], float(settle_fraction), float(band))
+    m = dict(zip(("settled_pitch_deg", "settled_h_cg_m", "settled_force_N", "peak_strut_force_N",
+                  "overshoot", "settling_time_s", "frequency_hz"), map(float, values)))
+    m["peak_tire_force_N"] = float(np.max(rows[3])) if tire_force_N is not None else math.nan
+    return {name: m[name] for name in METRIC_NAMES}

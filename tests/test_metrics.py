@@ -22,6 +22,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from sim_core.metrics import (HYSTERESIS_FRACTION, oscillation_frequency, response_metrics,
@@ -184,3 +186,129 @@ def test_undamped_sine_frequency_and_no_settling():
 def test_bad_signals_are_refused(args):
     with pytest.raises(ValueError):
         response_metrics(*args)
+
+
+# --- the compiled metrics against the numpy expressions that define them -------------------------
+# (sim_core.metrics computes them in compiled code, issue 17; these are the expressions its
+# docstrings give, written with numpy as the module had them: the results must be the same bits)
+
+def rule_settled_mean(t, x, settle_fraction=0.1):
+    t_from = t[-1] - settle_fraction * (t[-1] - t[0])
+    return float(np.mean(x[t >= t_from]))
+
+
+def rule_overshoot(x, x_settled):
+    scale = float(np.max(np.abs(x)))
+    if abs(x_settled) <= 1e-9 * scale or scale == 0.0:
+        return 0.0
+    return float((np.max(x) - x_settled) / abs(x_settled))
+
+
+def rule_settling_time(t, x, x_settled, band=0.05):
+    dev = np.abs(x - x_settled)
+    half_width = band * abs(x_settled)
+    outside = np.flatnonzero(dev > half_width)
+    if outside.size == 0:
+        return float(t[0])
+    i = int(outside[-1])
+    if i == t.size - 1:
+        return float(t[-1])
+    frac = (dev[i] - half_width) / (dev[i] - dev[i + 1])
+    return float(t[i] + frac * (t[i + 1] - t[i]))
+
+
+def rule_zero_crossings(t, dev, h):
+    side = np.where(dev >= h, 1, np.where(dev <= -h, -1, 0))
+    beyond = np.flatnonzero(side)
+    if beyond.size < 2:
+        return np.zeros(0)
+    swings = np.flatnonzero(side[beyond[1:]] != side[beyond[:-1]])
+    out = np.empty(swings.size)
+    for n, s in enumerate(swings):
+        a, b = int(beyond[s]), int(beyond[s + 1])
+        seg = dev[a:b + 1]
+        change = np.flatnonzero((seg[1:] < 0.0) != (seg[:-1] < 0.0))
+        j = a + int(change[-1])
+        out[n] = t[j] + dev[j] / (dev[j] - dev[j + 1]) * (t[j + 1] - t[j])
+    return out
+
+
+def rule_frequency(t, x, x_settled):
+    dev = x - x_settled
+    biggest = float(np.max(np.abs(dev)))
+    h = max(HYSTERESIS_FRACTION * biggest, 0.01 * abs(x_settled))
+    if biggest == 0.0 or biggest < h:
+        return 0.0
+    tc = rule_zero_crossings(t, dev, h)
+    if tc.size < 2:
+        return 0.0
+    period = 2.0 * (tc[1] - tc[0]) if tc.size == 2 else float(np.median(tc[2:] - tc[:-2]))
+    return float(1.0 / period) if period > 0.0 else 0.0
+
+
+def same_bits(a, b):
+    return np.array_equal(np.asarray(a, dtype=float).view(np.int64), np.asarray(b, dtype=float).view(np.int64))
+
+
+@st.composite
+def signals(draw):
+    """A time axis (increasing, steps of its own) and a signal: a damped ring-down about a level
+    with noise, a constant, or plain random values, 2-2000 samples."""
+    n = draw(st.integers(2, 2000))
+    seed = draw(st.integers(0, 2 ** 32 - 1))
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.001, 0.02, n)) + draw(st.floats(-5.0, 5.0))
+    kind = draw(st.sampled_from(["ring", "constant", "random", "zero"]))
+    level = draw(st.floats(-1e5, 1e5))
+    if kind == "ring":
+        x = level + draw(st.floats(1.0, 1e5)) * np.exp(-draw(st.floats(0.0, 3.0)) * (t - t[0])) \
+            * np.cos(draw(st.floats(0.5, 40.0)) * t) + rng.normal(0.0, draw(st.floats(0.0, 100.0)), n)
+    elif kind == "constant":
+        x = np.full(n, level)
+    elif kind == "random":
+        x = rng.normal(level, draw(st.floats(1e-6, 1e5)), n)
+    else:
+        x = np.zeros(n)
+    return t, x
+
+
+@settings(max_examples=300, deadline=None)
+@given(signals(), st.floats(0.0, 1.0), st.floats(0.0, 0.5))
+def test_compiled_metrics_are_the_numpy_expressions_to_the_bit(sig, settle_fraction, band):
+    from sim_core.metrics import overshoot, settled_mean, zero_crossings
+    t, x = sig
+    ss = settled_mean(t, x, settle_fraction)
+    assert same_bits(ss, rule_settled_mean(t, x, settle_fraction))
+    assert same_bits(overshoot(x, ss), rule_overshoot(x, ss))
+    assert same_bits(settling_time(t, x, ss, band), rule_settling_time(t, x, ss, band))
+    assert same_bits(oscillation_frequency(t, x, ss), rule_frequency(t, x, ss))
+    for h in (0.0, 0.05 * float(np.max(np.abs(x - ss))), 1e-3):
+        assert same_bits(zero_crossings(t, x - ss, h), rule_zero_crossings(t, x - ss, h))
+    m = response_metrics(t, x, 0.5 * x, x + 1.0, tire_force_N=2.0 * x, settle_fraction=settle_fraction, band=band)
+    f_ss = rule_settled_mean(t, x, settle_fraction)
+    want = {"settled_pitch_deg": rule_settled_mean(t, 0.5 * x, settle_fraction),
+            "settled_h_cg_m": rule_settled_mean(t, x + 1.0, settle_fraction),
+            "settled_force_N": f_ss, "peak_strut_force_N": float(np.max(x)),
+            "peak_tire_force_N": float(np.max(2.0 * x)), "overshoot": rule_overshoot(x, f_ss),
+            "settling_time_s": rule_settling_time(t, x, f_ss, band), "frequency_hz": rule_frequency(t, x, f_ss)}
+    assert list(m) == list(want)
+    for name in want:
+        assert same_bits(m[name], want[name]), name
+
+
+def test_response_metrics_still_refuses_bad_signals():
+    t = np.linspace(0.0, 1.0, 11)
+    x = np.ones(11)
+    with pytest.raises(ValueError, match="must increase"):
+        response_metrics(t[::-1].copy(), x, x, x)
+    bad = x.copy()
+    bad[4] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        response_metrics(t, x, bad, x)
+    with pytest.raises(ValueError, match="finite"):
+        response_metrics(t, x, x, x, tire_force_N=np.where(t > 0.5, np.inf, 1.0))
+    with pytest.raises(ValueError, match="at least two"):
+        response_metrics(t[:1], x[:1], x[:1], x[:1])
+    with pytest.raises(ValueError, match="h must be"):
+        from sim_core.metrics import zero_crossings
+        zero_crossings(t, x, -1.0)
