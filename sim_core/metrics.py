@@ -141,14 +141,25 @@ def _settled_mean(t, x, settle_fraction):
     return _pairwise_sum(sel, 0, n) / n
 
 
-def _floats(x) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=float)
+def _signal(what: str, x, t=None) -> np.ndarray:
+    """``x`` as a contiguous float array, checked as the compiled code needs it: one dimension,
+    at least one value, finite, and as long as ``t`` when given (a clear error, not a read
+    outside the array)."""
+    a = np.ascontiguousarray(x, dtype=float)
+    if a.ndim != 1 or a.size == 0:
+        raise ValueError(f"{what}: needs a 1-d signal with at least one sample, got shape {a.shape}")
+    if t is not None and a.shape != t.shape:
+        raise ValueError(f"{what}: {a.size} values for {t.size} sample times")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what}: the signal must be finite")
+    return a
 
 
 def settled_mean(t_s: np.ndarray, x: np.ndarray, settle_fraction: float = 0.1) -> float:
     """Mean of ``x`` over the samples in the last ``settle_fraction`` of the time span:
     ``np.mean(x[t >= t[-1] - settle_fraction * (t[-1] - t[0])])``."""
-    return float(_settled_mean(_floats(t_s), _floats(x), float(settle_fraction)))
+    t = _signal("settled_mean", t_s)
+    return float(_settled_mean(t, _signal("settled_mean", x, t), float(settle_fraction)))
 
 
 @njit(cache=True, nogil=True)
@@ -165,7 +176,7 @@ def _overshoot(x, x_settled):
 
 def overshoot(x: np.ndarray, x_settled: float) -> float:
     """``(max(x) - x_settled) / |x_settled|``; 0 when there is no settled level (see module)."""
-    return float(_overshoot(_floats(x), float(x_settled)))
+    return float(_overshoot(_signal("overshoot", x), float(x_settled)))
 
 
 @njit(cache=True, nogil=True)
@@ -186,7 +197,8 @@ def _settling_time(t, x, x_settled, band):
 
 def settling_time(t_s: np.ndarray, x: np.ndarray, x_settled: float, band: float = 0.05) -> float:
     """Last time ``x`` is outside ``x_settled +- band |x_settled|`` (interpolated; see module)."""
-    return float(_settling_time(_floats(t_s), _floats(x), float(x_settled), float(band)))
+    t = _signal("settling_time", t_s)
+    return float(_settling_time(t, _signal("settling_time", x, t), float(x_settled), float(band)))
 
 
 @njit(cache=True, nogil=True)
@@ -217,7 +229,8 @@ def zero_crossings(t_s: np.ndarray, dev: np.ndarray, h: float) -> np.ndarray:
     each located at the last sign change of the swing by linear interpolation (``h`` >= 0)."""
     if not h >= 0.0:
         raise ValueError(f"zero_crossings: h must be >= 0, got {h!r}")
-    return _zero_crossings(_floats(t_s), _floats(dev), float(h))
+    t = _signal("zero_crossings", t_s)
+    return _zero_crossings(t, _signal("zero_crossings", dev, t), float(h))
 
 
 @njit(cache=True, nogil=True)
@@ -244,7 +257,8 @@ def _oscillation_frequency(t, x, x_settled):
 
 def oscillation_frequency(t_s: np.ndarray, x: np.ndarray, x_settled: float) -> float:
     """Dominant frequency [Hz] of ``x`` about ``x_settled`` from its zero crossings (module)."""
-    return float(_oscillation_frequency(_floats(t_s), _floats(x), float(x_settled)))
+    t = _signal("oscillation_frequency", t_s)
+    return float(_oscillation_frequency(t, _signal("oscillation_frequency", x, t), float(x_settled)))
 
 
 @njit(cache=True, nogil=True)

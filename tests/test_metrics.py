@@ -309,6 +309,19 @@ def test_response_metrics_still_refuses_bad_signals():
         response_metrics(t, x, x, x, tire_force_N=np.where(t > 0.5, np.inf, 1.0))
     with pytest.raises(ValueError, match="at least two"):
         response_metrics(t[:1], x[:1], x[:1], x[:1])
+    from sim_core.metrics import overshoot, settled_mean, zero_crossings
     with pytest.raises(ValueError, match="h must be"):
-        from sim_core.metrics import zero_crossings
         zero_crossings(t, x, -1.0)
+    # the compiled functions get arrays they can read whole: a clear error otherwise
+    with pytest.raises(ValueError, match="10 values for 11 sample times"):
+        settled_mean(t, x[:10])
+    with pytest.raises(ValueError, match="at least one sample"):
+        settled_mean(t[:0], x[:0])
+    with pytest.raises(ValueError, match="at least one sample"):
+        overshoot(np.zeros((2, 3)), 1.0)
+    with pytest.raises(ValueError, match="finite"):
+        overshoot(bad, 1.0)
+    with pytest.raises(ValueError, match="12 values for 11"):
+        settling_time(t, np.ones(12), 1.0)
+    with pytest.raises(ValueError, match="sample times"):
+        oscillation_frequency(t, x[:3], 1.0)
