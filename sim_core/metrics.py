@@ -281,10 +281,7 @@ def _checks(t, signals):
 @njit(cache=True, nogil=True)
 def _response(t, f, pitch, h, settle_fraction, band):
     f_ss = _settled_mean(t, f, settle_fraction)
-    peak = -np.inf
-    for v in f:
-        peak = max(peak, v)
-    return (_settled_mean(t, pitch, settle_fraction), _settled_mean(t, h, settle_fraction), f_ss, peak,
+    return (_settled_mean(t, pitch, settle_fraction), _settled_mean(t, h, settle_fraction), f_ss, f.max(),
             _overshoot(f, f_ss), _settling_time(t, f, f_ss, band), _oscillation_frequency(t, f, f_ss))
 
 
@@ -323,8 +320,9 @@ def response_metrics(t_s, force_N, pitch_deg, h_cg_m, tire_force_N=None, *,
         raise ValueError("response_metrics: sample times must increase")
     if problem == 2:
         raise ValueError("response_metrics: the signals must be finite")
-    values = _response(t, rows[0], rows[1], rows[2], float(settle_fraction), float(band))
-    m = dict(zip(("settled_pitch_deg", "settled_h_cg_m", "settled_force_N", "peak_strut_force_N",
-                  "overshoot", "settling_time_s", "frequency_hz"), map(float, values)))
-    m["peak_tire_force_N"] = float(np.max(rows[3])) if tire_force_N is not None else math.nan
-    return {name: m[name] for name in METRIC_NAMES}
+    pitch_ss, h_ss, f_ss, peak, over, settle, freq = _response(t, rows[0], rows[1], rows[2],
+                                                               float(settle_fraction), float(band))
+    return {"settled_pitch_deg": float(pitch_ss), "settled_h_cg_m": float(h_ss), "settled_force_N": float(f_ss),
+            "peak_strut_force_N": float(peak),
+            "peak_tire_force_N": float(np.max(rows[3])) if tire_force_N is not None else math.nan,
+            "overshoot": float(over), "settling_time_s": float(settle), "frequency_hz": float(freq)}

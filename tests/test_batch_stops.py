@@ -99,6 +99,11 @@ def test_aircraft_that_stop_in_a_block_end_as_they_do_alone(lane_cost):
         assert tuple(out[k]) == (done, reason, nrec), k
         assert np.array_equal(X[k].view(np.int64), x.view(np.int64)), k
         assert np.array_equal(rec[k, :nrec].view(np.int64), rec1[:nrec].view(np.int64)), k
+        # the rows are those of the record rate's steps (multiples of EVERY) among the steps
+        # taken, whatever step the aircraft started from: the steps from the rows' times
+        s0 = int(step0[k])
+        want = [s for s in range(s0, s0 + done) if s % EVERY == 0]
+        assert np.rint(rec1[:nrec, 0] / dt).astype(int).tolist() == want, k
         assert np.array_equal(peaks[k].view(np.int64), peaks1.view(np.int64)), k
         assert np.array_equal(flags[k], flags1), k
         assert np.all(np.isfinite(X[k])), k
