@@ -81,7 +81,8 @@ from .conditions import RUNWAY_LENGTH_M, RUNWAY_WIDTH_M
 from .config import ConfigError, read_toml
 from .metrics import METRIC_NAMES, response_metrics, settled_mean
 from .physics import layout as ix
-from .physics.kernel import BLOCK_LANE_COST, record_width, run_batch
+from .physics.kernel import BLOCK_LANE_COST, _batch_block, record_width, run_batch
+from .sliced import run_batch_sliced
 from .recorder import json_safe
 from .runner import closing_rows, run_in_memory, run_scenario, save_run_inputs, summarize
 from .scenario import Scenario, resolve_scenario_path, scenario_from_dict
@@ -558,8 +559,9 @@ class _VariantRecorder:
 
 def batch_kernel_loaded() -> bool:
     """Whether this process has the batch kernel compiled or loaded from numba's cache already
-    (the first sweep after an install compiles it: a minute or two)."""
-    return bool(run_batch.signatures)
+    (the first sweep after an install compiles it: a minute or two). A sweep calls it through
+    ``run_batch_sliced``: its blocks (``_batch_block``), or ``run_batch`` for a small batch."""
+    return bool(run_batch.signatures or _batch_block.signatures)
 
 
 @njit(cache=True, nogil=True)
@@ -721,9 +723,11 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
                 break
             t0 = time.perf_counter()
             n_ev[:] = ev_full
-            with parallel_chunksize(1):  # one core's share per iteration (kernel.plan_batch)
-                run_batch(X, step0, n_steps, dt, B, S, P, U, flags, every, rec, n_rec0, peaks, out,
-                          ev_step, ev_flags, ev_x, n_ev, BLOCK_LANE_COST, get_num_threads())
+            # the blocks shared among the cores as they go (sim_core.sliced); where it falls back to
+            # run_batch, one core's share per iteration of its loop (kernel.plan_batch)
+            with parallel_chunksize(1):
+                run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags, every, rec, n_rec0, peaks, out,
+                                 ev_step, ev_flags, ev_x, n_ev, BLOCK_LANE_COST, get_num_threads())
             t1 = time.perf_counter()
             timing["kernel_wall_s"] += t1 - t0
             relaunches += 1

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
+from sim_core import sliced
 from sim_core.physics import kernel, layout as ix
 from sim_core.scenario import load_scenario
 from sim_core.simulation import Simulation
@@ -68,9 +69,10 @@ def _alone(dt, a, step0):
     return done, reason, nrec, x, rec, peaks, flags
 
 
-@pytest.mark.parametrize("lane_cost", [0.0, kernel.BLOCK_LANE_COST])
-def test_aircraft_that_stop_in_a_block_end_as_they_do_alone(lane_cost):
-    dt, aircraft = _aircraft()
+def _batch(aircraft, n_buf=0):
+    """The batch's arrays for ``aircraft`` (``_aircraft``), an event buffer of ``n_buf`` a
+    aircraft (0: no room, a contact change stops the aircraft), each aircraft from a step of its
+    own (so that their rows fall at different steps of the loop)."""
     n = len(aircraft)
     X = np.stack([a[0] for a in aircraft])
     B = np.stack([a[1] for a in aircraft])
@@ -80,18 +82,23 @@ def test_aircraft_that_stop_in_a_block_end_as_they_do_alone(lane_cost):
     flags = np.stack([a[5] for a in aircraft])
     n_steps = np.array([a[6] for a in aircraft], dtype=np.int64)
     ns = S.shape[1]
-    rec = np.zeros((n, N_STEPS // EVERY + 2, kernel.record_width(ns)))
-    peaks = np.zeros((n, ns, 2))
-    out = np.zeros((n, 3), dtype=np.int64)
     nf = flags.shape[1]
-    ev_step = np.zeros((n, 0), dtype=np.int64)   # no room: a contact change stops the aircraft
-    ev_flags = np.zeros((n, 0, nf), dtype=np.int64)
-    ev_x = np.zeros((n, 0, X.shape[1]))
-    n_ev = np.zeros(n, dtype=np.int64)
-    # each aircraft from a step of its own, so that their rows fall at different steps of the loop
-    step0 = 3 * np.arange(n, dtype=np.int64) + 1
-    kernel.run_batch(X, step0, n_steps, dt, B, S, P, U, flags, EVERY, rec,
-                     np.zeros(n, dtype=np.int64), peaks, out, ev_step, ev_flags, ev_x, n_ev, lane_cost, 2)
+    return dict(X=X, step0=3 * np.arange(n, dtype=np.int64) + 1, n_steps=n_steps, B=B, S=S, P=P, U=U,
+                flags=flags, rec=np.zeros((n, N_STEPS // EVERY + 2, kernel.record_width(ns))),
+                n_rec0=np.zeros(n, dtype=np.int64), peaks=np.zeros((n, ns, 2)),
+                out=np.zeros((n, 3), dtype=np.int64), ev_step=np.zeros((n, n_buf), dtype=np.int64),
+                ev_flags=np.zeros((n, n_buf, nf), dtype=np.int64), ev_x=np.zeros((n, n_buf, X.shape[1])),
+                n_ev=np.zeros(n, dtype=np.int64))
+
+
+def _call(run, dt, b, lane_cost, n_threads, **kw):
+    run(b["X"], b["step0"], b["n_steps"], dt, b["B"], b["S"], b["P"], b["U"], b["flags"], EVERY, b["rec"],
+        b["n_rec0"], b["peaks"], b["out"], b["ev_step"], b["ev_flags"], b["ev_x"], b["n_ev"], lane_cost,
+        n_threads, **kw)
+
+
+def _check_as_alone(dt, aircraft, b):
+    X, out, rec, peaks, flags, step0 = b["X"], b["out"], b["rec"], b["peaks"], b["flags"], b["step0"]
     reasons = set()
     for k, a in enumerate(aircraft):
         done, reason, nrec, x, rec1, peaks1, flags1 = _alone(dt, a, int(step0[k]))
@@ -110,3 +117,66 @@ def test_aircraft_that_stop_in_a_block_end_as_they_do_alone(lane_cost):
     # every way a lane stops, and lanes that run to the end, are in the batch
     assert reasons == {ix.STOP_DONE, ix.STOP_THRESHOLD, ix.STOP_WOW, ix.STOP_NONFINITE}
     assert (out[:, 0] == N_STEPS).sum() >= 3 and (out[:, 0] < N_STEPS).sum() >= 12
+
+
+@pytest.mark.parametrize("lane_cost", [0.0, kernel.BLOCK_LANE_COST])
+def test_aircraft_that_stop_in_a_block_end_as_they_do_alone(lane_cost):
+    dt, aircraft = _aircraft()
+    b = _batch(aircraft)
+    _call(kernel.run_batch, dt, b, lane_cost, 2)
+    _check_as_alone(dt, aircraft, b)
+
+
+def _no_fallback(*args):
+    raise AssertionError("run_batch_sliced fell back to run_batch: the test would not test the slices")
+
+
+# slices that do not divide the record interval nor the steps, of one step, and longer than the run;
+# three threads on the two blocks too
+@pytest.mark.parametrize("n_threads, slice_steps", [(2, 37), (2, 1), (3, 250), (2, 10_000)])
+def test_blocks_in_slices_end_as_the_aircraft_do_alone(monkeypatch, n_threads, slice_steps):
+    """``sliced.run_batch_sliced``: the blocks advanced a slice at a time by threads that take
+    the next free block, each aircraft ends as it does alone, and the inputs it only reads are
+    unchanged."""
+    monkeypatch.setattr(sliced, "run_batch", _no_fallback)
+    dt, aircraft = _aircraft()
+    b = _batch(aircraft)
+    n_blocks, first, _order, _start = kernel.plan_batch(b["n_steps"], n_threads, kernel.BLOCK_LANE_COST)
+    assert n_blocks >= 2 and first[n_blocks] == len(aircraft)   # blocks only: the sliced path
+    step0, n_steps, n_rec0 = b["step0"].copy(), b["n_steps"].copy(), b["n_rec0"].copy()
+    _call(sliced.run_batch_sliced, dt, b, kernel.BLOCK_LANE_COST, n_threads, slice_steps=slice_steps)
+    _check_as_alone(dt, aircraft, b)
+    assert np.array_equal(b["step0"], step0) and np.array_equal(b["n_steps"], n_steps)
+    assert np.array_equal(b["n_rec0"], n_rec0)
+
+
+def test_blocks_in_slices_keep_the_events_run_batch_keeps(monkeypatch):
+    """With room for a few contact events each (some aircraft fill it and stop at the next one),
+    the sliced blocks keep the same events, steps, states and rows as ``run_batch``, bit for bit."""
+    dt, aircraft = _aircraft()
+    ref = _batch(aircraft, n_buf=2)
+    _call(kernel.run_batch, dt, ref, kernel.BLOCK_LANE_COST, 2)
+    assert (ref["n_ev"] > 0).sum() >= 4 and (ref["n_ev"] == 2).sum() >= 2   # events kept, buffers full
+    monkeypatch.setattr(sliced, "run_batch", _no_fallback)
+    got = _batch(aircraft, n_buf=2)
+    _call(sliced.run_batch_sliced, dt, got, kernel.BLOCK_LANE_COST, 2, slice_steps=23)
+    for name in ("X", "rec", "peaks", "ev_x"):
+        assert np.array_equal(got[name].view(np.int64), ref[name].view(np.int64)), name
+    for name in ("out", "flags", "ev_step", "ev_flags", "n_ev"):
+        assert np.array_equal(got[name], ref[name]), name
+
+
+def test_a_small_batch_or_one_thread_is_run_batch_itself(monkeypatch):
+    """Where the plan runs aircraft alone, or there is one thread, ``run_batch_sliced`` hands the
+    call to ``run_batch`` (its own sharing), with the same arguments."""
+    calls = []
+    monkeypatch.setattr(sliced, "run_batch", lambda *a: calls.append(a))
+    dt, aircraft = _aircraft()
+    b = _batch(aircraft)
+    _call(sliced.run_batch_sliced, dt, b, kernel.BLOCK_LANE_COST, 1)
+    few = _batch(aircraft[:6])   # six aircraft: the plan runs them alone
+    _call(sliced.run_batch_sliced, dt, few, kernel.BLOCK_LANE_COST, 2)
+    assert len(calls) == 2 and calls[0][0] is b["X"] and calls[1][0] is few["X"]
+    assert calls[0][-1] == 1 and calls[1][-1] == 2
+    with pytest.raises(ValueError, match="slice_steps"):
+        _call(sliced.run_batch_sliced, dt, b, kernel.BLOCK_LANE_COST, 2, slice_steps=0)

@@ -1,0 +1,130 @@
+"""``run_batch`` with its blocks shared among the cores as they go, in slices of time (issue 17).
+
+``kernel.run_batch`` shares a batch's blocks among the cores in advance (``plan_batch``): each
+core takes its own blocks and the call ends when the last core is done. On this shared machine
+one core is at times half again slower than the other for seconds on end (docs/speed.md,
+sixteenth round: two one-thread processes side by side took 1.03 s and 1.54 s for the same
+work), and a plan made in advance waits for it. Here the same blocks are advanced
+``SLICE_STEPS`` steps at a time by ``n_threads`` Python threads, each taking the free block with
+the most steps left whenever it is done with one: a fast core takes more slices, and the cores
+finish within a slice of each other. The kernel's ``_batch_block`` runs each slice without the
+GIL.
+
+A block's aircraft go on from slice to slice through their own rows of the arrays (state,
+contact flags, record rows and count, peaks, event buffers), as they go on from one call of
+``run_batch`` to the next; each step is the same operations on the same state, and an
+aircraft's record rows fall at the same steps (the record rate counts from its step number), so
+the results are those of ``run_batch``, bit for bit, whatever the slices and whichever core
+takes them (``tests/test_batch_stops.py``). An aircraft that stops (a threshold, a contact change
+with no room in its event buffer, a non-finite state) takes no further slice.
+
+Where the plan runs some aircraft one by one (a small batch), or there is one thread, this is
+``run_batch`` itself.
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from .physics import layout as ix
+from .physics.kernel import _batch_block, plan_batch, run_batch
+
+# Steps of a block per slice: about 5 ms of a block of 24-28 lanes on this machine, so that the
+# cores finish within a few ms of each other, against some 50 us of Python per slice.
+SLICE_STEPS = 250
+
+
+def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
+                     ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads, slice_steps=SLICE_STEPS):
+    """``kernel.run_batch`` (the same arguments and results), its blocks advanced ``slice_steps``
+    steps at a time by ``n_threads`` threads that each take the next free block (module
+    docstring). ``step0``, ``n_steps`` and ``n_rec0`` are read, not changed, as by
+    ``run_batch``."""
+    if slice_steps < 1:
+        raise ValueError(f"slice_steps must be at least 1, not {slice_steps}")
+    todo = np.flatnonzero(n_steps > 0)
+    if n_threads < 2 or todo.size == 0:
+        run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
+                  ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads)
+        return
+    n_blocks, first, _order, _start = plan_batch(n_steps[todo], n_threads, lane_cost)
+    if n_blocks < 2 or first[n_blocks] < todo.size:   # aircraft alone in the plan: its own sharing
+        run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
+                  ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads)
+        return
+    idle = np.flatnonzero(n_steps <= 0)
+    out[idle, 0] = 0
+    out[idle, 1] = ix.STOP_DONE
+    out[idle, 2] = n_rec0[idle]
+    out[todo, 0] = 0
+    out[todo, 1] = ix.STOP_DONE
+    out[todo, 2] = n_rec0[todo]
+    # each aircraft's progress through this call: next step, steps left, rows so far
+    at = np.array(step0, dtype=np.int64)
+    left = np.array(n_steps, dtype=np.int64)
+    left[idle] = 0
+    nrec = np.array(n_rec0, dtype=np.int64)
+    this = np.zeros_like(left)            # a slice's steps, per aircraft (each block its own rows)
+    sl_out = np.zeros_like(out)           # a slice's (steps, reason, rows), per aircraft
+    blocks = [todo[first[b]:first[b + 1]] for b in range(n_blocks)]
+    longest = [int(left[w].max()) for w in blocks]   # a block's most steps left (0: done)
+    busy = [False] * n_blocks
+    cond = threading.Condition()
+    errors: list[BaseException] = []
+
+    def take() -> int:
+        """The free block with the most steps left (waiting while all such blocks are taken),
+        or -1 when none is left."""
+        with cond:
+            while True:
+                b = -1
+                for c in range(n_blocks):
+                    if not busy[c] and longest[c] > 0 and (b < 0 or longest[c] > longest[b]):
+                        b = c
+                if b >= 0:
+                    busy[b] = True
+                    return b
+                if errors or not any(busy):
+                    return -1
+                cond.wait()
+
+    def work() -> None:
+        while True:
+            b = take()
+            if b < 0:
+                return
+            try:
+                w = blocks[b]
+                w = w[left[w] > 0]
+                this[w] = np.minimum(left[w], slice_steps)
+                _batch_block(X, at, this, dt, B, S, P, U, flags_prev, rec_every, rec, nrec, peaks, sl_out, w,
+                             ev_step, ev_flags, ev_x, n_ev)
+                done = sl_out[w, 0]
+                if np.any((sl_out[w, 1] == ix.STOP_DONE) & (done != this[w])):   # never: each slice must end
+                    raise RuntimeError("a block's aircraft ended a slice early without a reason")
+                out[w, 0] += done
+                out[w, 1] = sl_out[w, 1]
+                out[w, 2] = sl_out[w, 2]
+                at[w] += done
+                nrec[w] = sl_out[w, 2]
+                left[w] = np.where(sl_out[w, 1] == ix.STOP_DONE, left[w] - done, 0)   # a stop ends it
+                rest = left[blocks[b]]
+                with cond:
+                    longest[b] = int(rest.max())
+                    busy[b] = False
+                    cond.notify_all()
+            except BaseException as exc:   # handed to the caller; the other threads stop
+                with cond:
+                    errors.append(exc)
+                    busy[b] = False
+                    cond.notify_all()
+                return
+
+    threads = [threading.Thread(target=work, name=f"batch-slices-{c}", daemon=True) for c in range(n_threads)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    if errors:
+        raise errors[0]
