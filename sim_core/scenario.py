@@ -237,10 +237,12 @@ def load_scenario(path: str | Path, sets: list[tuple[str, Any]] | None = None) -
 
 
 def scenario_from_dict(raw: dict, file: Any = None, sets: list[tuple[str, Any]] | None = None,
-                       aircraft_dict: dict | None = None) -> Scenario:
+                       aircraft_dict: dict | None = None, aircraft_files: dict | None = None) -> Scenario:
     """A scenario from its table. ``aircraft_dict``: the aircraft's own table, in memory (the
     designer's form, or a running scenario's resolved aircraft), instead of the file that
-    ``raw["aircraft"]`` names; ``aircraft.*`` overrides still apply to it."""
+    ``raw["aircraft"]`` names; ``aircraft.*`` overrides still apply to it. ``aircraft_files``: a
+    dict that calls loading many scenarios from one file share (a sweep's variants), in which
+    each aircraft file is read once and its table kept; every call gets a copy."""
     raw = copy_tree(raw)
     file_sets = raw.pop("set", {})
     if not isinstance(file_sets, dict):
@@ -257,6 +259,12 @@ def scenario_from_dict(raw: dict, file: Any = None, sets: list[tuple[str, Any]] 
     base_dir = Path(str(file)).parent if file else None
     if aircraft_dict is not None:
         ac_raw, ac_path = copy_tree(aircraft_dict), ref
+    elif aircraft_files is not None:
+        key = (ref, base_dir)
+        if key not in aircraft_files:
+            aircraft_files[key] = load_aircraft_dict(ref, base_dir)
+        table, ac_path = aircraft_files[key]
+        ac_raw = copy_tree(table)
     else:
         ac_raw, ac_path = load_aircraft_dict(ref, base_dir)
     for key, value in aircraft_sets:

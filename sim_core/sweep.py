@@ -22,14 +22,15 @@ memory), so a large sweep costs its physics, not its files.
 Variants are named ``f<factor>`` (``f0.75``, ``f1``, ``f1.25``). Each factor multiplies every
 given parameter's base value (its value in the scenario with ``sets`` applied), so two keys
 (``aircraft.gear.left.k_oleo_N_per_m`` and ``...right...``) sweep the two mains as one. Every
-variant is loaded as ``load_scenario`` loads a file (from the file's table, read once) and
-validated as usual.
+variant is loaded as ``load_scenario`` loads a file (from the file's table and its aircraft
+file's, each read once) and validated as usual.
 
 How the variants run
 --------------------
 *Batch path*: scenarios with no failures, thresholds, control schedule or autopilot depend on
 nothing but the kernel, so all variants run together through ``run_batch`` (one aircraft per
-row, all cores). The loop reproduces ``runner.run_scenario`` / ``Simulation.advance`` call for
+row, all cores: ``sliced.run_batch_sliced``, its blocks shared among the cores a slice of time
+at a time, with ``run_batch``'s results). The loop reproduces ``runner.run_scenario`` / ``Simulation.advance`` call for
 call: the same one-second chunks (a metrics-only sweep, with no telemetry text to write as it
 goes, launches up to ``METRICS_ONLY_CHUNK_S`` seconds at a time: ``launch_seconds``; the same
 results); a weight-on-wheels or structure-contact change, where the
@@ -224,11 +225,13 @@ def _loader(scenario: str | Path | Scenario):
     if isinstance(scenario, Scenario):
         return lambda sets: scenario_from_dict(scenario.raw, scenario.source or None, list(sets),
                                                aircraft_dict=scenario.aircraft_raw)
-    # the file read once (``load_scenario``'s steps: its path resolved, then its table read);
-    # every variant starts from a copy of that table (``scenario_from_dict`` copies it)
+    # the file read once (``load_scenario``'s steps: its path resolved, then its table read),
+    # and its aircraft's file once; every variant starts from copies of their tables
+    # (``scenario_from_dict`` copies them)
     path = resolve_scenario_path(scenario)
     raw = read_toml(path)
-    return lambda sets: scenario_from_dict(raw, path, list(sets))
+    aircraft_files: dict = {}
+    return lambda sets: scenario_from_dict(raw, path, list(sets), aircraft_files=aircraft_files)
 
 
 def make_variants(scenario_path: str | Path | Scenario, params: Sequence[str], factors: Sequence[float],

@@ -507,3 +507,25 @@ def test_near_edge_flags_the_variants_the_rule_says(seed, interval_s):
     for which in (np.arange(nv), np.sort(rng.choice(nv, size=4, replace=False))):
         got = _near_edge(rec, which, first[which], last[which], X, interval_s).tolist()
         assert got == _near_edge_by_numpy(rec, which, first[which], last[which], X, interval_s)
+
+
+def test_variants_read_the_aircraft_file_once_and_equal_the_scenarios_loaded_alone(tmp_path, monkeypatch):
+    """``make_variants`` reads the scenario's aircraft file once for all variants; each variant
+    is the scenario ``load_scenario`` gives with its values set, and owns its tables."""
+    from sim_core import scenario as scenario_mod
+    from sim_core.scenario import load_scenario
+    from sim_core.sweep import make_variants
+    reads = []
+    real = scenario_mod.load_aircraft_dict
+    monkeypatch.setattr(scenario_mod, "load_aircraft_dict", lambda *a: reads.append(a) or real(*a))
+    sets = parse_set_args(DROP)
+    variants = make_variants(SCEN / "rest.toml", MAINS_K, [0.5, 1.0, 1.5], tmp_path, sets)
+    assert len(reads) == 1
+    monkeypatch.setattr(scenario_mod, "load_aircraft_dict", real)
+    for v in variants:
+        alone = load_scenario(SCEN / "rest.toml", sets + list(v.values.items()))
+        assert v.scenario == alone
+        assert v.scenario.aircraft.gear[1].k_oleo_N_per_m == alone.aircraft.gear[1].k_oleo_N_per_m
+    assert variants[0].scenario.aircraft.gear[1].k_oleo_N_per_m != variants[2].scenario.aircraft.gear[1].k_oleo_N_per_m
+    variants[0].scenario.aircraft_raw["gear"]["left"]["k_oleo_N_per_m"] = -1.0   # its own copy
+    assert variants[1].scenario.aircraft_raw["gear"]["left"]["k_oleo_N_per_m"] > 0
