@@ -3,8 +3,8 @@
 ``kernel.run_batch`` shares a batch's blocks among the cores in advance (``plan_batch``): each
 core takes its own blocks and the call ends when the last core is done. On this shared machine
 one core is at times half again slower than the other for seconds on end (docs/speed.md,
-sixteenth round: two one-thread processes side by side took 1.03 s and 1.54 s for the same
-work), and a plan made in advance waits for it. Here the same blocks are advanced
+sixteenth round: two one-thread processes side by side, one on each core, took 1.0-1.2 s and
+1.55-1.6 s for the same work), and a plan made in advance waits for it. Here the same blocks are advanced
 ``SLICE_STEPS`` steps at a time by ``n_threads`` Python threads, each taking the free block with
 the most steps left whenever it is done with one: a fast core takes more slices, and the cores
 finish within a slice of each other. The kernel's ``_batch_block`` runs each slice without the
