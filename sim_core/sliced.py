@@ -27,12 +27,21 @@ import threading
 
 import numpy as np
 
+from numba import parallel_chunksize
+
 from .physics import layout as ix
 from .physics.kernel import _batch_block, plan_batch, run_batch
 
 # Steps of a block per slice: about 5 ms of a block of 24-28 lanes on this machine, so that the
 # cores finish within a few ms of each other, against some 50 us of Python per slice.
 SLICE_STEPS = 250
+
+
+def batch_kernel_loaded() -> bool:
+    """Whether this process has the batch kernel compiled or loaded from numba's cache already
+    (the first sweep after an install compiles it: a minute or two): the blocks that
+    ``run_batch_sliced`` calls (``_batch_block``), or ``run_batch`` that it falls back to."""
+    return bool(run_batch.signatures or _batch_block.signatures)
 
 
 def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
@@ -44,26 +53,21 @@ def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, r
     if slice_steps < 1:
         raise ValueError(f"slice_steps must be at least 1, not {slice_steps}")
     todo = np.flatnonzero(n_steps > 0)
-    if n_threads < 2 or todo.size == 0:
-        run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
-                  ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads)
+    sliced = n_threads >= 2 and todo.size > 0
+    if sliced:
+        n_blocks, first, _order, _start = plan_batch(n_steps[todo], n_threads, lane_cost)
+        sliced = n_blocks >= 2 and first[n_blocks] == todo.size   # blocks only, no aircraft alone
+    if not sliced:   # run_batch's own sharing: one core's share per iteration (kernel.plan_batch)
+        with parallel_chunksize(1):
+            run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
+                      ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads)
         return
-    n_blocks, first, _order, _start = plan_batch(n_steps[todo], n_threads, lane_cost)
-    if n_blocks < 2 or first[n_blocks] < todo.size:   # aircraft alone in the plan: its own sharing
-        run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
-                  ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads)
-        return
-    idle = np.flatnonzero(n_steps <= 0)
-    out[idle, 0] = 0
-    out[idle, 1] = ix.STOP_DONE
-    out[idle, 2] = n_rec0[idle]
-    out[todo, 0] = 0
-    out[todo, 1] = ix.STOP_DONE
-    out[todo, 2] = n_rec0[todo]
+    out[:, 0] = 0   # as run_batch leaves an aircraft with no steps to take; the others add up below
+    out[:, 1] = ix.STOP_DONE
+    out[:, 2] = n_rec0
     # each aircraft's progress through this call: next step, steps left, rows so far
     at = np.array(step0, dtype=np.int64)
     left = np.array(n_steps, dtype=np.int64)
-    left[idle] = 0
     nrec = np.array(n_rec0, dtype=np.int64)
     this = np.zeros_like(left)            # a slice's steps, per aircraft (each block its own rows)
     sl_out = np.zeros_like(out)           # a slice's (steps, reason, rows), per aircraft

@@ -30,8 +30,8 @@ How the variants run
 *Batch path*: scenarios with no failures, thresholds, control schedule or autopilot depend on
 nothing but the kernel, so all variants run together through ``run_batch`` (one aircraft per
 row, all cores: ``sliced.run_batch_sliced``, its blocks shared among the cores a slice of time
-at a time, with ``run_batch``'s results). The loop reproduces ``runner.run_scenario`` / ``Simulation.advance`` call for
-call: the same one-second chunks (a metrics-only sweep, with no telemetry text to write as it
+at a time, with ``run_batch``'s results). The loop reproduces ``runner.run_scenario`` /
+``Simulation.advance`` call for call: the same one-second chunks (a metrics-only sweep, with no telemetry text to write as it
 goes, launches up to ``METRICS_ONLY_CHUNK_S`` seconds at a time: ``launch_seconds``; the same
 results); a weight-on-wheels or structure-contact change, where the
 one-aircraft kernel stops (STOP_WOW / STOP_STRUCT) so that ``Simulation.handle_stop`` updates
@@ -75,14 +75,14 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
-from numba import get_num_threads, njit, parallel_chunksize, prange
+from numba import get_num_threads, njit, prange
 
 from . import telemetry
 from .conditions import RUNWAY_LENGTH_M, RUNWAY_WIDTH_M
 from .config import ConfigError, read_toml
 from .metrics import METRIC_NAMES, response_metrics, settled_mean
 from .physics import layout as ix
-from .physics.kernel import BLOCK_LANE_COST, _batch_block, record_width, run_batch
+from .physics.kernel import BLOCK_LANE_COST, record_width
 from .sliced import run_batch_sliced
 from .recorder import json_safe
 from .runner import closing_rows, run_in_memory, run_scenario, save_run_inputs, summarize
@@ -560,13 +560,6 @@ class _VariantRecorder:
         return np.concatenate(self._metric_parts)
 
 
-def batch_kernel_loaded() -> bool:
-    """Whether this process has the batch kernel compiled or loaded from numba's cache already
-    (the first sweep after an install compiles it: a minute or two). A sweep calls it through
-    ``run_batch_sliced``: its blocks (``_batch_block``), or ``run_batch`` for a small batch."""
-    return bool(run_batch.signatures or _batch_block.signatures)
-
-
 @njit(cache=True, nogil=True)
 def _centre_near(n, e, u, v, w, interval_s):
     """Whether a centre at north ``n``, east ``e`` [m] moving at body velocity ``u, v, w``
@@ -726,11 +719,9 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
                 break
             t0 = time.perf_counter()
             n_ev[:] = ev_full
-            # the blocks shared among the cores as they go (sim_core.sliced); where it falls back to
-            # run_batch, one core's share per iteration of its loop (kernel.plan_batch)
-            with parallel_chunksize(1):
-                run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags, every, rec, n_rec0, peaks, out,
-                                 ev_step, ev_flags, ev_x, n_ev, BLOCK_LANE_COST, get_num_threads())
+            # the blocks shared among the cores as they go (sim_core.sliced)
+            run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags, every, rec, n_rec0, peaks, out,
+                             ev_step, ev_flags, ev_x, n_ev, BLOCK_LANE_COST, get_num_threads())
             t1 = time.perf_counter()
             timing["kernel_wall_s"] += t1 - t0
             relaunches += 1

@@ -344,7 +344,8 @@ class DesignerView:
         else:
             keys = [f"aircraft.{param}"]
         import tempfile
-        from sim_core.sweep import batch_kernel_loaded, run_sweep
+        from sim_core.sliced import batch_kernel_loaded
+        from sim_core.sweep import run_sweep
         from sim_core.telemetry import read_csv
         scen = _scenario_with_aircraft(raw, acr)     # in memory: no scenario or aircraft file written
         self.gui_status.content = (f"sweep of {len(factors)} variants running" + (

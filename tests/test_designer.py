@@ -168,6 +168,7 @@ def test_a_sweep_says_it_is_running_and_that_a_first_one_may_compile(tmp_path, m
     """While a sweep runs, the status says so; before the batch kernel exists in this process,
     it also warns that the first sweep may compile it (a minute or two on a fresh install)."""
     import viser
+    import sim_core.sliced
     import sim_core.sweep
     from support import free_port
     from conftest import SCENARIOS
@@ -184,7 +185,7 @@ def test_a_sweep_says_it_is_running_and_that_a_first_one_may_compile(tmp_path, m
         view = DesignerView(srv, load_scenario(SCENARIOS / "rest.toml"), tmp_path / "studies")
         view.gui_sweep_factors.value = "0.75, 1, 1.25"
         for compiled in (False, True):
-            monkeypatch.setattr(sim_core.sweep, "batch_kernel_loaded", lambda compiled=compiled: compiled)
+            monkeypatch.setattr(sim_core.sliced, "batch_kernel_loaded", lambda compiled=compiled: compiled)
             view._work(sweep=True)
         assert seen[0].startswith("sweep of 3 variants running") and "compile" in seen[0]
         assert seen[1] == "sweep of 3 variants running"
