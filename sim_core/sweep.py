@@ -517,7 +517,7 @@ class _VariantRecorder:
 
     def add_metric_rows(self, metric_cols: np.ndarray, last_row: np.ndarray, failed_mask: np.ndarray) -> None:
         """With no files written: ``add_rows`` of one kernel call's rows as only their metrics'
-        columns ``metric_cols`` (``_launch_metric_columns``: the same values), for rows whose every
+        columns ``metric_cols`` (``_scan_launch``: the same values), for rows whose every
         value is below ``FINITE_TABLE_BOUND`` (so no telemetry row would be dropped as
         non-finite). ``last_row`` is the call's last record row (1 x width) and ``failed_mask``
         its failures; they are tabled only if asked for (``last_row``). The arrays are kept, not
@@ -594,46 +594,74 @@ def _near_edge(rec, which, first, last, X, interval_s):
     return out
 
 
-def _launch_metric_columns(rec: np.ndarray, which: np.ndarray, first: np.ndarray, last: np.ndarray,
-                           strut_names, names) -> tuple[np.ndarray, np.ndarray]:
-    """A metrics-only sweep's columns ``names`` (``telemetry.table_columns``, elementwise, so
-    the same values as one call per variant) of every variant ``k = which[q]``'s rows of this
-    launch, ``rec[k, first[q]:last[q]]``, in one pass: (columns (len(which), rows, len(names)),
-    whether every value of those rows is below ``telemetry.FINITE_TABLE_BOUND``)."""
-    assert "alt_m" not in names, "the variants' runway elevations are not passed"
-    if which.size == rec.shape[0]:   # every variant launched, the usual case: a view, not a copy
-        rows = rec
-        n_rows = rec.shape[1]
+@njit(cache=True, nogil=True)
+def _euler_deg(q0, q1, q2, q3, j):
+    """``np.degrees(rotations.euler_angle_array(q, j))`` of one quaternion: the same operations
+    in the same order (no fastmath, so nothing fused), the same values."""
+    if j == 0:
+        a = math.atan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
+    elif j == 1:
+        s = 2.0 * (q0 * q2 - q3 * q1)
+        if s > 1.0:   # np.clip's bounds; a NaN stays a NaN
+            s = 1.0
+        elif s < -1.0:
+            s = -1.0
+        a = math.asin(s)
     else:
-        n_rows = int(last.max()) if last.size else 0
-        rows = rec[which, :n_rows]
-    # every |value| of a variant's rows < bound (a NaN fails, as it fails |NaN| < bound)
-    small = _rows_below(rec, which, first, last, telemetry.FINITE_TABLE_BOUND)
-    with np.errstate(all="ignore"):   # rows outside first..last may hold anything
-        cols = telemetry.table_columns(rows.reshape(-1, rows.shape[2]), strut_names, 0.0, names)
-    return cols.reshape(len(which), n_rows, len(names)), small
+        a = math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
+    return a * (180.0 / math.pi)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _rows_below(rec, which, first, last, bound):
-    """For each variant ``k = which[q]``: whether every value of its rows
-    ``rec[k, first[q]:last[q]]`` lies strictly between -``bound`` and ``bound`` (a NaN does
-    not). One pass over those rows only (numpy's max and min of the whole buffer took two), the
-    variants shared among the cores."""
-    out = np.ones(which.size, dtype=np.bool_)
+def _scan_launch(rec, which, first, last, X, interval_s, bound, sources):
+    """A metrics-only sweep's pass over one launch's rows, each variant ``k = which[q]``'s rows
+    ``rec[k, first[q]:last[q]]`` read once, the variants shared among the cores:
+
+    - ``near[q]``: ``_near_edge``'s answer (the rows, then the state ``X[k]``);
+    - ``small[q]``: whether every value of those rows lies strictly between -``bound`` and
+      ``bound`` (a NaN does not);
+    - ``cols[q, first[q]:last[q]]``: the columns ``telemetry.table_columns`` gives for
+      ``sources`` (``telemetry.column_sources``; no ``SRC_ALT``: the elevation is not passed),
+      the same values; filled only for a variant whose rows are all small (rows outside
+      first..last, and a variant's rows after a value out of range, are left unset).
+
+    Rows outside first..last are another launch's or not written, and are not looked at."""
+    nq = which.size
     nc = rec.shape[2]
-    for q in prange(which.size):
+    nm = sources.shape[0]
+    near = np.zeros(nq, dtype=np.bool_)
+    small = np.ones(nq, dtype=np.bool_)
+    cols = np.empty((nq, rec.shape[1], nm))
+    for q in prange(nq):
         k = which[q]
+        nr = _centre_near(X[k, ix.X_N], X[k, ix.X_E], X[k, ix.U], X[k, ix.V], X[k, ix.W], interval_s)
         for r in range(first[q], last[q]):
-            # a row's values without a branch each (the loop vectorises), the row then tested
-            bad = False
-            for c in range(nc):
-                v = rec[k, r, c]
-                bad |= not (v < bound and v > -bound)
-            if bad:
-                out[q] = False
+            if not nr:
+                nr = _centre_near(rec[k, r, 1 + ix.X_N], rec[k, r, 1 + ix.X_E], rec[k, r, 1 + ix.U],
+                                  rec[k, r, 1 + ix.V], rec[k, r, 1 + ix.W], interval_s)
+            if small[q]:
+                # a row's values without a branch each (the loop vectorises), the row then tested
+                bad = False
+                for c in range(nc):
+                    v = rec[k, r, c]
+                    bad |= not (v < bound and v > -bound)
+                if bad:
+                    small[q] = False
+                else:
+                    for m in range(nm):
+                        src = sources[m, 1]
+                        kind = sources[m, 0]
+                        if kind == telemetry.SRC_COPY:
+                            cols[q, r, m] = rec[k, r, src]
+                        elif kind == telemetry.SRC_NEG:
+                            cols[q, r, m] = -rec[k, r, src]
+                        else:
+                            cols[q, r, m] = _euler_deg(rec[k, r, src], rec[k, r, src + 1], rec[k, r, src + 2],
+                                                       rec[k, r, src + 3], sources[m, 2])
+            elif nr:
                 break
-    return out
+        near[q] = nr
+    return near, small, cols
 
 
 def launch_seconds(n: int, second: int, every: int, width: int) -> int:
@@ -681,7 +709,7 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     width = record_width(ns)
     seconds = 1 if files else launch_seconds(n, second, every, width)
     chunk = seconds * second
-    # one chunk's rows, reused (zeros, so that rows no launch wrote are finite: _launch_metric_columns)
+    # one chunk's rows, reused
     rec = np.zeros((n, chunk // every + 2, width))
     step0 = np.zeros(n, dtype=np.int64)
     n_steps = np.zeros(n, dtype=np.int64)
@@ -707,6 +735,9 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     # variants near a runway edge leave the batch for the simulation path (NEAR_EDGE_M)
     interval_s = every * dt
     near = _near_edge(rec, np.arange(n), n_rec0, n_rec0, X, interval_s)
+    metric_names = recorders[0].metric_names
+    assert "alt_m" not in metric_names, "the variants' runway elevations are not passed"
+    sources = telemetry.column_sources(sims[0].strut_names, metric_names)
     for c in range(n_chunks):
         targets = np.minimum(total, (c + 1) * chunk)
         n_rec0[:] = 0
@@ -728,11 +759,12 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
             # every launched variant's rows at once: the runway edges, and the metrics' columns
             launched = np.flatnonzero(n_steps)
             first, last = n_rec0[launched], out[launched, 2]
-            near_now = _near_edge(rec, launched, first, last, X, interval_s).tolist()
-            if not files:
-                cols, small = _launch_metric_columns(rec, launched, first, last, sims[0].strut_names,
-                                                     recorders[0].metric_names)
-                small = small.tolist()
+            if files:
+                near_now = _near_edge(rec, launched, first, last, X, interval_s).tolist()
+            else:   # the runway edges and the metrics' columns in one pass over the rows
+                near_now, small, cols = _scan_launch(rec, launched, first, last, X, interval_s,
+                                                     telemetry.FINITE_TABLE_BOUND, sources)
+                near_now, small = near_now.tolist(), small.tolist()
                 # each variant's last row of this launch, in one copy (the buffer is reused)
                 last_rows = rec[launched, np.maximum(last - 1, 0)]
             # Python ints, read once: cheaper than numpy scalars in the loop

@@ -127,35 +127,56 @@ def table(rows: np.ndarray, strut_names, failed_mask, runway_elevation_m: float)
 FINITE_TABLE_BOUND = 1e150
 
 
-def table_columns(rows: np.ndarray, strut_names, runway_elevation_m: float, names) -> np.ndarray:
-    """The columns ``names`` of ``table(rows, ...)`` (n, len(names)), the same values computed
-    the same way, without the rest of the table: for readers that need a few columns of many
-    rows (a sweep's metrics). Only the columns that need no failure mask: ``t_s``, ``h_cg_m``,
-    ``alt_m``, the Euler angles and the strut columns other than ``failed``; ``KeyError`` for
-    the others."""
+# how a column of ``table_columns`` comes from a record row (``column_sources``): the row's value
+# at a column, that value negated, the runway elevation less it, or an Euler angle [deg] of the
+# quaternion starting at that column
+SRC_COPY, SRC_NEG, SRC_ALT, SRC_EULER = 0, 1, 2, 3
+
+
+def column_sources(strut_names, names) -> np.ndarray:
+    """For each column ``names`` of ``table_columns``: (kind ``SRC_*``, the record row's column
+    it comes from, the Euler angle's index for ``SRC_EULER``: 0 phi, 1 theta, 2 psi), as an
+    (len(names), 3) int64 array; ``KeyError`` for a column that needs more (the failure mask, a
+    frame change)."""
     ns = len(strut_names)
-    assert rows.shape[1] == record_width(ns)
-    nx = ix.state_size(ns)
-    st = rows[:, 1:1 + nx]
-    base = 1 + nx + ix.N_GLOBAL_DIAG
-    out = np.empty((rows.shape[0], len(names)))
+    base = 1 + ix.state_size(ns) + ix.N_GLOBAL_DIAG
+    out = np.zeros((len(names), 3), dtype=np.int64)
     for c, name in enumerate(names):
         if name == "t_s":
-            out[:, c] = rows[:, 0]
+            out[c] = SRC_COPY, 0, 0
         elif name == "h_cg_m":
-            out[:, c] = -st[:, ix.X_D]
+            out[c] = SRC_NEG, 1 + ix.X_D, 0
         elif name == "alt_m":
-            out[:, c] = runway_elevation_m - st[:, ix.X_D]
+            out[c] = SRC_ALT, 1 + ix.X_D, 0
         elif name in ("phi_deg", "theta_deg", "psi_deg"):   # only the angle asked for
-            j = ("phi_deg", "theta_deg", "psi_deg").index(name)
-            out[:, c] = np.degrees(euler_angle_array(st[:, ix.Q0:ix.Q3 + 1], j))
+            out[c] = SRC_EULER, 1 + ix.Q0, ("phi_deg", "theta_deg", "psi_deg").index(name)
         else:   # "<strut>_<column>"; strut names may hold underscores themselves
             match = [(i, name[len(s) + 1:]) for i, s in enumerate(strut_names)
                      if name.startswith(s + "_") and name[len(s) + 1:] in _STRUT_DIAG]
             if not match:
                 raise KeyError(name)
             i, col = match[0]
-            out[:, c] = rows[:, base + i * ix.N_STRUT_DIAG + _STRUT_DIAG[col]]
+            out[c] = SRC_COPY, base + i * ix.N_STRUT_DIAG + _STRUT_DIAG[col], 0
+    return out
+
+
+def table_columns(rows: np.ndarray, strut_names, runway_elevation_m: float, names) -> np.ndarray:
+    """The columns ``names`` of ``table(rows, ...)`` (n, len(names)), the same values computed
+    the same way, without the rest of the table: for readers that need a few columns of many
+    rows (a sweep's metrics). Only the columns that need no failure mask: ``t_s``, ``h_cg_m``,
+    ``alt_m``, the Euler angles and the strut columns other than ``failed``; ``KeyError`` for
+    the others (``column_sources``)."""
+    assert rows.shape[1] == record_width(len(strut_names))
+    out = np.empty((rows.shape[0], len(names)))
+    for c, (kind, src, j) in enumerate(column_sources(strut_names, names).tolist()):
+        if kind == SRC_COPY:
+            out[:, c] = rows[:, src]
+        elif kind == SRC_NEG:
+            out[:, c] = -rows[:, src]
+        elif kind == SRC_ALT:
+            out[:, c] = runway_elevation_m - rows[:, src]
+        else:
+            out[:, c] = np.degrees(euler_angle_array(rows[:, src:src + 4], j))
     return out
 
 

@@ -98,7 +98,7 @@ def test_events_kept_by_the_kernel_give_the_same_files_as_stopping_there(tmp_pat
 
 def test_metrics_only_equals_the_full_sweep_across_relaunches(tmp_path, monkeypatch):
     """A metrics-only sweep takes its metrics' columns of all variants' rows of a launch at once
-    (``sweep._launch_metric_columns``): with a kernel that stops at every contact event (a buffer
+    (``sweep._scan_launch``): with a kernel that stops at every contact event (a buffer
     of 0: relaunches within a chunk, so a variant's rows of a launch start part-way) and variants
     that end in different chunks, its metrics.csv is the full sweep's byte for byte."""
     import sim_core.sweep as sweep_mod
@@ -419,38 +419,53 @@ def test_table_columns_equal_the_full_tables(struts):
             telemetry.table_columns(rows, struts, 12.5, [bad])
 
 
-def test_launch_metric_columns_flag_the_variants_with_rows_out_of_range():
-    """``sweep._launch_metric_columns``: the metrics' columns of every variant's rows of a launch,
-    equal to ``telemetry.table_columns`` of those rows alone, and for each variant whether all of
-    its rows are below ``FINITE_TABLE_BOUND`` (then no telemetry row would be dropped). A huge
+def test_scan_launch_takes_the_columns_and_flags_the_variants_with_rows_out_of_range():
+    """``sweep._scan_launch``: the metrics' columns (and the Euler angles, from unit and non-unit
+    quaternions) of every variant's rows of a launch, equal bit for bit to
+    ``telemetry.table_columns`` of those rows alone, and for each variant whether all of its
+    rows are below ``FINITE_TABLE_BOUND`` (then no telemetry row would be dropped). A huge
     value or a NaN outside a variant's rows of the launch does not count against it."""
     from sim_core.physics.kernel import record_width
     from sim_core.physics import layout as ix
-    from sim_core.sweep import _launch_metric_columns, _metric_sources
+    from sim_core.sweep import _metric_sources, _scan_launch
     struts = ("nose", "left", "right")
     rng = np.random.default_rng(7)
-    rec = rng.normal(size=(4, 12, record_width(3)))
-    rec[:, :, 1 + ix.Q0:1 + ix.Q3 + 1] /= np.linalg.norm(rec[:, :, 1 + ix.Q0:1 + ix.Q3 + 1], axis=2, keepdims=True)
+    rec = rng.normal(size=(4, 40, record_width(3)))
+    q = rec[:, :, 1 + ix.Q0:1 + ix.Q3 + 1]
+    q[:, :30] /= np.linalg.norm(q[:, :30], axis=2, keepdims=True)   # the last rows' norms are not 1
+    rec[:, :, 1 + ix.X_N] = 1000.0   # every centre far from the runway's edges
+    rec[:, :, 1 + ix.X_E] = 0.0
+    X = np.zeros((4, rec.shape[2] - 1))
+    X[:, ix.X_N] = 1000.0
     first = np.array([0, 2, 5, 1])
-    last = np.array([12, 9, 7, 4])
+    last = np.array([40, 9, 37, 4])
     rec[0, 3, 10] = 1e200        # inside variant 0's rows
     rec[1, 10, 10] = np.nan      # after variant 1's rows
     rec[2, 1, 4] = -1e300        # before variant 2's rows
     rec[3, 2, 7] = np.inf        # inside variant 3's rows
-    names = _metric_sources("left")
+    names = _metric_sources("left") + ["phi_deg", "psi_deg", "nose_wow"]
+    sources = telemetry.column_sources(struts, names)
     which = np.arange(4)
     for w in (which, np.array([0, 2, 3])):   # every variant launched, or some
-        cols, small = _launch_metric_columns(rec, w, first[w], last[w], struts, names)
+        near, small, cols = _scan_launch(rec, w, first[w], last[w], X, 0.01, telemetry.FINITE_TABLE_BOUND, sources)
         assert small.tolist() == [k in (1, 2) for k in w]
+        assert not near.any()
         for q, k in enumerate(w):
-            with np.errstate(all="ignore"):   # the huge values overflow, as they would in the sweep
+            if small[q]:
                 want = telemetry.table_columns(rec[k, first[k]:last[k]], struts, 0.0, names)
-            got = cols[q, first[k]:last[k]]
-            assert np.array_equal(got, want, equal_nan=True), k
-    # a launch whose rows are all in range takes the shortcut and says so for every variant
-    ok = rng.normal(size=(3, 5, record_width(3)))
-    _cols, small = _launch_metric_columns(ok, np.arange(3), np.zeros(3, int), np.full(3, 5), struts, names)
-    assert small.tolist() == [True, True, True]
+                assert np.array_equal(cols[q, first[k]:last[k]], want), k
+    # the Euler angles over many rows, some quaternions far from unit norm (the pitch's clip)
+    many = rng.normal(size=(2, 3000, record_width(3)))
+    many[..., 1 + ix.X_N] = 1000.0
+    many[..., 1 + ix.X_E] = 0.0
+    many[1, :, 1 + ix.Q0:1 + ix.Q3 + 1] *= 3.0
+    near, small, cols = _scan_launch(many, np.arange(2), np.zeros(2, int), np.full(2, 3000), X[:2], 0.01,
+                                     telemetry.FINITE_TABLE_BOUND, sources)
+    assert small.all() and not near.any()
+    for k in range(2):
+        assert np.array_equal(cols[k], telemetry.table_columns(many[k], struts, 0.0, names))
+    with pytest.raises(KeyError):
+        telemetry.column_sources(struts, ["nose_failed"])
 
 
 def _near_edge_by_numpy(rec, which, first, last, X, interval_s):
@@ -483,7 +498,8 @@ def test_near_edge_flags_the_variants_the_rule_says(seed, interval_s):
     from sim_core.conditions import RUNWAY_LENGTH_M, RUNWAY_WIDTH_M
     from sim_core.physics import layout as ix
     from sim_core.physics.kernel import record_width
-    from sim_core.sweep import _near_edge
+    from sim_core.sweep import _near_edge, _scan_launch
+    sources = telemetry.column_sources(("nose", "left", "right"), ["t_s", "theta_deg"])
     rng = np.random.default_rng(seed)
     nv, nr = 9, 7
     rec = rng.normal(size=(nv, nr, record_width(3)))
@@ -505,8 +521,12 @@ def test_near_edge_flags_the_variants_the_rule_says(seed, interval_s):
     first = rng.integers(0, nr, size=nv)
     last = np.minimum(nr, first + rng.integers(0, nr, size=nv))
     for which in (np.arange(nv), np.sort(rng.choice(nv, size=4, replace=False))):
-        got = _near_edge(rec, which, first[which], last[which], X, interval_s).tolist()
-        assert got == _near_edge_by_numpy(rec, which, first[which], last[which], X, interval_s)
+        want = _near_edge_by_numpy(rec, which, first[which], last[which], X, interval_s)
+        assert _near_edge(rec, which, first[which], last[which], X, interval_s).tolist() == want
+        # the metrics-only sweep's one pass over the rows gives the same answer
+        near, _small, _cols = _scan_launch(rec, which, first[which], last[which], X, interval_s,
+                                           telemetry.FINITE_TABLE_BOUND, sources)
+        assert near.tolist() == want
 
 
 def test_variants_read_the_aircraft_file_once_and_equal_the_scenarios_loaded_alone(tmp_path, monkeypatch):
