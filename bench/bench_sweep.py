@@ -17,6 +17,13 @@ in each repeat: the kernel's time on one core over its time on all cores is prin
 of how much of the second core the sweep had (the shared machine's second core is at times
 slower than the first, and the ratio above carries that).
 
+Every item that writes files (the full sweep, the single run, the CLI run) is followed, outside
+its timing, by ``os.sync()``: the file system's work on what it wrote and deleted otherwise goes on
+in the background into the next item. Measured (docs/speed.md, seventeenth round): the
+metrics-only sweep's kernel right after a full sweep took 1.05-1.12x its time after another
+metrics-only sweep (medians of 8 pairs, in three runs); after a sync (some 5 ms) or a 2 s pause,
+0.99-1.00x.
+
 The machine is shared: every figure is the median over the repeats, printed with the load
 average; the process CPU time (all threads) is less sensitive to other people's work than the
 wall time and is printed next to it.
@@ -107,6 +114,12 @@ def one_cli_run() -> float:
         return time.perf_counter() - t0
 
 
+def settle() -> None:
+    """The file system's pending work on what the last item wrote and deleted, done now, outside
+    any timing (module docstring)."""
+    os.sync()
+
+
 def med(rows: list[dict], key: str) -> float:
     return statistics.median(r[key] for r in rows)
 
@@ -120,12 +133,14 @@ def main() -> int:
     n = args.variants
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     one_sweep(2)   # warm up: numba caches, file system
-    one_sweep(2, metrics_only=True)
+    one_sweep(n, metrics_only=True)   # all n: a small batch does not load the sliced blocks' code
     one_run()
     singles_physics(2)
+    settle()
     sweeps, runs, clis, monly, singles, one_core = [], [], [], [], [], []
     for _ in range(args.repeats):   # interleaved, so a busy spell hits all alike
         sweeps.append(one_sweep(n))
+        settle()
         monly.append(one_sweep(n, metrics_only=True))
         singles.append(singles_physics(n))
         threads = numba.get_num_threads()
@@ -135,8 +150,10 @@ def main() -> int:
         finally:
             numba.set_num_threads(threads)
         runs.append(one_run())
+        settle()
         if not args.no_cli:
             clis.append(one_cli_run())
+            settle()
     total = med(sweeps, "wall_s")
     per_variant = total / n
     single = med(runs, "wall_s")

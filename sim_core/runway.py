@@ -22,6 +22,7 @@ then reads nothing else and its arithmetic is unchanged.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -167,7 +168,7 @@ class RunwayCondition:
     contaminant: tuple[str, str, str] | None = None
     depth_mm: tuple[float, float, float] | None = None
 
-    @property
+    @cached_property   # the fields are frozen; a third is asked for at every contact event
     def thirds(self) -> tuple[Surface, Surface, Surface]:
         if self.condition_codes is not None:
             return tuple(_surface_of_code(c) for c in self.condition_codes)  # type: ignore
