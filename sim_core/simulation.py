@@ -26,7 +26,7 @@ from .runway import RunwayCondition, hydroplaning_speed_mps, pack_runway
 from .wind import WindModel
 from .physics import layout as ix
 from .physics.kernel import diagnostics, record_width, run_aircraft
-from .physics.rotations import euler_from_quat
+from .physics.rotations import dcm, euler_from_quat
 from .scenario import CONTROL_NAMES, Controls, Scenario
 from . import telemetry
 from .autopilot import PERIOD_S as _AP_PERIOD_S
@@ -513,6 +513,8 @@ class Simulation:
         step and state; then ``self.flags = flags``."""
         ns = len(self.strut_names)
         new, old = flags.tolist(), self.flags.tolist()   # (Python ints: cheaper to compare)
+        t = self.t
+        sink = None   # the earth-frame sink rate of the current state, once asked for
         for i in range(ns):
             if new[i] != old[i]:
                 name = self.strut_names[i]
@@ -523,19 +525,23 @@ class Simulation:
                 if new[i]:
                     if self.runway.flooded:
                         self._spin_up(i)
-                    sink = float(self._velocity_earth()[2])
-                    ev = {"t_s": self.t, "type": "touchdown", "strut": name, "sink_rate_mps": sink,
+                        sink = None   # the state changed
+                    if sink is None:
+                        sink = float(self._velocity_earth()[2])
+                    ev = {"t_s": t, "type": "touchdown", "strut": name, "sink_rate_mps": sink,
                           "x_m": float(self.x[ix.X_N]), "y_m": float(self.x[ix.X_E])}
                     self._emit(ev)
                     if self.first_contact_t is None:
-                        self.first_contact_t = self.t
-                        self.touchdown = {"t_s": self.t, "sink_rate_mps": sink, "strut": name}
+                        self.first_contact_t = t
+                        self.touchdown = {"t_s": t, "sink_rate_mps": sink, "strut": name}
                 else:
-                    self._emit({"t_s": self.t, "type": "liftoff", "strut": name})
+                    self._emit({"t_s": t, "type": "liftoff", "strut": name})
         for j in range(len(self.point_names)):
             if new[ns + j] and not old[ns + j]:
-                self._emit({"t_s": self.t, "type": "structure_contact", "point": self.point_names[j],
-                            "sink_rate_mps": float(self._velocity_earth()[2])})
+                if sink is None:
+                    sink = float(self._velocity_earth()[2])
+                self._emit({"t_s": t, "type": "structure_contact", "point": self.point_names[j],
+                            "sink_rate_mps": sink})
         self.flags = flags
 
     def _on_ground(self) -> bool:
@@ -575,7 +581,6 @@ class Simulation:
                     self._activate(spec, "threshold", {"threshold": label})
 
     def _velocity_earth(self) -> np.ndarray:
-        from .physics.rotations import dcm
         return dcm(self.x[ix.Q0:ix.Q3 + 1]) @ self.x[ix.U:ix.W + 1]
 
     # --- outputs -----------------------------------------------------------------------------
