@@ -546,7 +546,7 @@ class _VariantRecorder:
             row, mask = self._last_raw
             self._last = telemetry.table(row, self.sim.strut_names, mask, self.elev)[-1]
             self._last_raw = None
-        return None if self._last is None else dict(zip(self.columns, (float(x) for x in self._last)))
+        return None if self._last is None else dict(zip(self.columns, self._last.tolist()))
 
     def take_pending(self) -> np.ndarray:
         """The rows added since the last call, as one table."""
@@ -888,7 +888,7 @@ def _run_in_memory(scen: Scenario, progress: Callable[[float], None] | None,
     names = run.rec.names
     cols = {name: np.array([float("%.10g" % x) for x in tab[:, names.index(name)]]) for name in keep}
     summary = dict(run.summary)
-    summary["final"] = None if tab.shape[0] == 0 else dict(zip(names, (float(x) for x in tab[-1])))
+    summary["final"] = None if tab.shape[0] == 0 else dict(zip(names, tab[-1].tolist()))
     summary["complete"] = True
     return summary, cols
 
