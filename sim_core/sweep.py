@@ -655,7 +655,7 @@ def _scan_launch(rec, which, first, last, X, interval_s, bound, sources):
                             cols[q, r, m] = rec[k, r, src]
                         elif kind == telemetry.SRC_NEG:
                             cols[q, r, m] = -rec[k, r, src]
-                        else:
+                        else:   # SRC_EULER (the caller passes no SRC_ALT)
                             cols[q, r, m] = _euler_deg(rec[k, r, src], rec[k, r, src + 1], rec[k, r, src + 2],
                                                        rec[k, r, src + 3], sources[m, 2])
             elif nr:
@@ -735,9 +735,8 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     # variants near a runway edge leave the batch for the simulation path (NEAR_EDGE_M)
     interval_s = every * dt
     near = _near_edge(rec, np.arange(n), n_rec0, n_rec0, X, interval_s)
-    metric_names = recorders[0].metric_names
-    assert "alt_m" not in metric_names, "the variants' runway elevations are not passed"
-    sources = telemetry.column_sources(sims[0].strut_names, metric_names)
+    sources = telemetry.column_sources(sims[0].strut_names, recorders[0].metric_names)
+    assert not np.any(sources[:, 0] == telemetry.SRC_ALT), "the variants' runway elevations are not passed"
     for c in range(n_chunks):
         targets = np.minimum(total, (c + 1) * chunk)
         n_rec0[:] = 0

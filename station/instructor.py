@@ -70,6 +70,9 @@ class InstructorView:
         self.server = server
         self.station = station
         self.lock = threading.RLock()
+        # one redraw at a time: callbacks (viser's threads) and the render thread all redraw, and
+        # two at once would each remove the same old step and add a step of their own
+        self._render_lock = threading.RLock()
         self.aircraft = station.scenario.aircraft
         self.flow = F.FailureFlow(self.aircraft)
         self.token = secrets.token_urlsafe(9) if require_token else None
@@ -263,17 +266,19 @@ class InstructorView:
         return f"**{title}**  \nWho flies: {who}{env}  \n{head}:\n{lines}"
 
     def _render(self, entry) -> None:
-        """Draw the current step of the flow (reads the flow, never changes it)."""
+        """Draw the current step of the flow (reads the flow, never changes it); one redraw at a
+        time (``_render_lock``)."""
         gui = entry["client"].gui
-        if entry["setup"] is not None:
-            entry["setup"].remove()
-        fl = self.flow
-        entry["setup_md"].content = self.setup_md()
-        cb = lambda fn: self._cb(fn, entry)  # noqa: E731
-        with entry["holder"]:
-            with gui.add_folder("Step", expand_by_default=True) as folder:
-                entry["setup"] = folder
-                self._draw_step(gui, cb, fl)
+        with self._render_lock:
+            if entry["setup"] is not None:
+                entry["setup"].remove()
+            fl = self.flow
+            entry["setup_md"].content = self.setup_md()
+            cb = lambda fn: self._cb(fn, entry)  # noqa: E731
+            with entry["holder"]:
+                with gui.add_folder("Step", expand_by_default=True) as folder:
+                    entry["setup"] = folder
+                    self._draw_step(gui, cb, fl)
 
     def _draw_step(self, gui, cb, fl) -> None:
         st = fl.state

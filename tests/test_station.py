@@ -183,6 +183,58 @@ def test_instructor_errors_never_reach_the_trainee_page(station):
     assert "source" not in (run_dir / "inputs.jsonl").read_text()
 
 
+def test_instructor_redraws_at_once_leave_one_step_on_the_screen(station):
+    """Callbacks (viser's threads) and the render thread redraw the instructor's step folder; two
+    redraws at once must not remove the same old folder twice and each add one (two "Step"
+    folders on the screen). A stand-in screen whose folders take a moment to appear, as a
+    message to the browser does; 2 threads x 40 redraws started together."""
+    import contextlib
+    import threading
+    from unittest import mock
+
+    iv = station.instructor_view
+    problems: list[str] = []
+    live: list[object] = []
+
+    class Folder:
+        def __init__(self):
+            self.removed = False
+            time.sleep(0.002)   # the folder's message on its way: the window of the race
+            live.append(self)
+
+        def remove(self):
+            if self.removed:
+                problems.append("removed twice")
+            self.removed = True
+            if self in live:
+                live.remove(self)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+    gui = mock.MagicMock()
+    gui.add_folder.side_effect = lambda *a, **k: Folder()
+    entry = {"client": mock.MagicMock(gui=gui), "setup": None, "setup_md": mock.MagicMock(),
+             "holder": contextlib.nullcontext()}
+    barrier = threading.Barrier(2)
+
+    def redraw():
+        for _ in range(40):
+            barrier.wait()
+            iv._render(entry)
+
+    threads = [threading.Thread(target=redraw) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=30)
+    assert not problems
+    assert len(live) == 1 and entry["setup"] is live[0]
+
+
 def test_a_dead_sim_thread_is_replaced(tmp_path):
     st = start_station(load_scenario(SCENARIOS / "rest.toml"), tmp_path)
     try:
