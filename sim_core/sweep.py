@@ -83,6 +83,7 @@ from .config import ConfigError, read_toml
 from .metrics import METRIC_NAMES, response_metrics, settled_mean
 from .physics import layout as ix
 from .physics.kernel import BLOCK_LANE_COST, record_width
+from .physics.rotations import euler_from_quat
 from .sliced import run_batch_sliced
 from .recorder import json_safe
 from .runner import closing_rows, run_in_memory, run_scenario, save_run_inputs, summarize
@@ -561,11 +562,12 @@ class _VariantRecorder:
 
 
 @njit(cache=True, nogil=True)
-def _centre_near(n, e, u, v, w, interval_s):
-    """Whether a centre at north ``n``, east ``e`` [m] moving at body velocity ``u, v, w``
-    [m/s] comes within ``NEAR_EDGE_M`` plus the travel in ``interval_s`` of a runway edge or
-    end (a non-finite value is near)."""
-    speed = math.sqrt(u * u + v * v + w * w)
+def _centre_near(x, interval_s):
+    """Whether the centre of the state ``x`` (a state vector, or a record row's state part),
+    moving at its body velocity, comes within ``NEAR_EDGE_M`` plus the travel in ``interval_s``
+    of a runway edge or end (a non-finite value is near)."""
+    n, e = x[ix.X_N], x[ix.X_E]
+    speed = math.sqrt(x[ix.U] * x[ix.U] + x[ix.V] * x[ix.V] + x[ix.W] * x[ix.W])
     if not (math.isfinite(n) and math.isfinite(e) and math.isfinite(speed)):
         return True
     room = min(min(n, RUNWAY_LENGTH_M - n), RUNWAY_WIDTH_M / 2 - abs(e))
@@ -584,32 +586,13 @@ def _near_edge(rec, which, first, last, X, interval_s):
     out = np.zeros(which.size, dtype=np.bool_)
     for q in prange(which.size):
         k = which[q]
-        near = _centre_near(X[k, ix.X_N], X[k, ix.X_E], X[k, ix.U], X[k, ix.V], X[k, ix.W], interval_s)
+        near = _centre_near(X[k], interval_s)
         for r in range(first[q], last[q]):
             if near:
                 break
-            near = _centre_near(rec[k, r, 1 + ix.X_N], rec[k, r, 1 + ix.X_E], rec[k, r, 1 + ix.U],
-                                rec[k, r, 1 + ix.V], rec[k, r, 1 + ix.W], interval_s)
+            near = _centre_near(rec[k, r, 1:], interval_s)
         out[q] = near
     return out
-
-
-@njit(cache=True, nogil=True)
-def _euler_deg(q0, q1, q2, q3, j):
-    """``np.degrees(rotations.euler_angle_array(q, j))`` of one quaternion: the same operations
-    in the same order (no fastmath, so nothing fused), the same values."""
-    if j == 0:
-        a = math.atan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
-    elif j == 1:
-        s = 2.0 * (q0 * q2 - q3 * q1)
-        if s > 1.0:   # np.clip's bounds; a NaN stays a NaN
-            s = 1.0
-        elif s < -1.0:
-            s = -1.0
-        a = math.asin(s)
-    else:
-        a = math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
-    return a * (180.0 / math.pi)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -622,7 +605,8 @@ def _scan_launch(rec, which, first, last, X, interval_s, bound, sources):
       ``bound`` (a NaN does not);
     - ``cols[q, first[q]:last[q]]``: the columns ``telemetry.table_columns`` gives for
       ``sources`` (``telemetry.column_sources``; no ``SRC_ALT``: the elevation is not passed),
-      the same values; filled only for a variant whose rows are all small (rows outside
+      the same values (an Euler angle as ``rotations.euler_from_quat`` gives it, in degrees as
+      ``np.degrees``); filled only for a variant whose rows are all small (rows outside
       first..last, and a variant's rows after a value out of range, are left unset).
 
     Rows outside first..last are another launch's or not written, and are not looked at."""
@@ -634,11 +618,10 @@ def _scan_launch(rec, which, first, last, X, interval_s, bound, sources):
     cols = np.empty((nq, rec.shape[1], nm))
     for q in prange(nq):
         k = which[q]
-        nr = _centre_near(X[k, ix.X_N], X[k, ix.X_E], X[k, ix.U], X[k, ix.V], X[k, ix.W], interval_s)
+        nr = _centre_near(X[k], interval_s)
         for r in range(first[q], last[q]):
             if not nr:
-                nr = _centre_near(rec[k, r, 1 + ix.X_N], rec[k, r, 1 + ix.X_E], rec[k, r, 1 + ix.U],
-                                  rec[k, r, 1 + ix.V], rec[k, r, 1 + ix.W], interval_s)
+                nr = _centre_near(rec[k, r, 1:], interval_s)
             if small[q]:
                 # a row's values without a branch each (the loop vectorises), the row then tested
                 bad = False
@@ -656,8 +639,9 @@ def _scan_launch(rec, which, first, last, X, interval_s, bound, sources):
                         elif kind == telemetry.SRC_NEG:
                             cols[q, r, m] = -rec[k, r, src]
                         else:   # SRC_EULER (the caller passes no SRC_ALT)
-                            cols[q, r, m] = _euler_deg(rec[k, r, src], rec[k, r, src + 1], rec[k, r, src + 2],
-                                                       rec[k, r, src + 3], sources[m, 2])
+                            angles = euler_from_quat(rec[k, r, src], rec[k, r, src + 1], rec[k, r, src + 2],
+                                                     rec[k, r, src + 3])
+                            cols[q, r, m] = angles[sources[m, 2]] * (180.0 / math.pi)
             elif nr:
                 break
         near[q] = nr
