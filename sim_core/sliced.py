@@ -79,9 +79,11 @@ def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, r
 
     def take() -> int:
         """The free block with the most steps left (waiting while all such blocks are taken),
-        or -1 when none is left."""
+        or -1 when none is left or another thread has failed."""
         with cond:
             while True:
+                if errors:
+                    return -1
                 b = -1
                 for c in range(n_blocks):
                     if not busy[c] and longest[c] > 0 and (b < 0 or longest[c] > longest[b]):
@@ -89,7 +91,7 @@ def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, r
                 if b >= 0:
                     busy[b] = True
                     return b
-                if errors or not any(busy):
+                if not any(busy):
                     return -1
                 cond.wait()
 

@@ -10,6 +10,8 @@ disturb its neighbours. ``tests/test_sweep.py`` checks the same through the swee
 the states a sweep reaches; here the stops are chosen."""
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 
@@ -180,3 +182,26 @@ def test_a_small_batch_or_one_thread_is_run_batch_itself(monkeypatch):
     assert calls[0][-1] == 1 and calls[1][-1] == 2
     with pytest.raises(ValueError, match="slice_steps"):
         _call(sliced.run_batch_sliced, dt, b, kernel.BLOCK_LANE_COST, 2, slice_steps=0)
+
+
+def test_an_error_in_a_slice_reaches_the_caller_and_stops_the_other_threads(monkeypatch):
+    """A slice that raises (the kernel failing in one thread) is raised by ``run_batch_sliced``
+    itself, once every thread has stopped taking slices: it neither hangs nor is lost."""
+    real = sliced._batch_block
+    calls = []
+
+    def failing(*args):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("slice failed")
+        real(*args)
+
+    monkeypatch.setattr(sliced, "run_batch", _no_fallback)
+    monkeypatch.setattr(sliced, "_batch_block", failing)
+    dt, aircraft = _aircraft()
+    b = _batch(aircraft)
+    with pytest.raises(RuntimeError, match="slice failed"):
+        _call(sliced.run_batch_sliced, dt, b, kernel.BLOCK_LANE_COST, 2, slice_steps=5)
+    n = len(calls)
+    assert 3 <= n < 10   # the other thread finished its slice and took no more
+    assert not [t for t in threading.enumerate() if t.name.startswith("batch-slices-")]
