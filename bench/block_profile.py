@@ -4,7 +4,8 @@
 ``kernel._eval_block`` is timed on its own, in a compiled loop over a full block of a half-thrust
 ground roll (the lanes' states spread over 32 consecutive steps of it, so that no two lanes are
 the same), the same calls on the same arrays; then the whole derivative (``eval_block``, with
-diagnostics, and ``eval_block_stage``, without) and the whole step (``run_batch`` with every
+every diagnostic, ``eval_block_step``, with what the step reads, and ``eval_block_stage``, without)
+and the whole step (``run_batch`` with every
 aircraft in one block, one thread). The parts are:
 
 - kinematics: L_EB, earth velocity, ground and air speed (``body_kinematics``);
@@ -41,11 +42,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sim_core.physics import layout as ix  # noqa: E402
+from sim_core.physics.layout import DIAG_ALL, DIAG_NONE  # noqa: E402
 from sim_core.physics.kernel import (BATCH_BLOCK, N_W, W_ALPHA, W_BETA, W_CA, W_CPSI, W_E1, W_E2, W_F,  # noqa: E402
                                      W_FIMP, W_FPN, W_GS, W_H, W_MASS, W_PSI, W_RHO, W_SA, W_SKIP, W_SPSI,
                                      W_THRUST, W_UA, W_V, W_VA, W_VED, W_VEE, W_VEN, W_WA, airframe_forces,
                                      block_angles, block_strut_forces, block_strut_inputs, body_kinematics,
-                                     derive_params, eval_block, eval_block_stage, point_extent, project_body,
+                                     derive_params, eval_block, eval_block_stage, eval_block_step, point_extent, project_body,
                                      project_strut, rigid_body, run_batch, struct_bound)
 from sim_core.scenario import load_scenario  # noqa: E402
 from sim_core.simulation import Simulation  # noqa: E402
@@ -100,17 +102,17 @@ def _turn(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m, T):
     X, B, S, U, dX, dS, W = _views(X_, B_, S_, U_, dX_, dS_, W_)
     for _ in range(n):
         for i in range(S.shape[0]):
-            block_strut_inputs(X, B, S, U, W, T, 0.0, i, ix.N_BODY_STATES + ix.STRUT_STATES * i, m, False)
+            block_strut_inputs(X, B, S, U, W, T, 0.0, i, ix.N_BODY_STATES + ix.STRUT_STATES * i, m, DIAG_NONE)
 
 
 @njit(**_P)
 def _struts(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
-    _struts_loop(X_, B_, S_, U_, dX_, dS_, W_, n, m, True)
+    _struts_loop(X_, B_, S_, U_, dX_, dS_, W_, n, m, DIAG_ALL)
 
 
 @njit(**_P)
 def _struts_stage(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
-    _struts_loop(X_, B_, S_, U_, dX_, dS_, W_, n, m, False)
+    _struts_loop(X_, B_, S_, U_, dX_, dS_, W_, n, m, DIAG_NONE)
 
 
 @njit(inline="always", **_P)
@@ -171,6 +173,12 @@ def _copy(X_, B_, S_, U_, dX_, dS_, W_, P, pmax, n, m):
 def _deriv(X, T, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, n):
     for _ in range(n):
         eval_block(X, T, 0.0, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, _BLK)
+
+
+@njit(**_P)
+def _deriv_step(X, T, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, n):
+    for _ in range(n):
+        eval_block_step(X, T, 0.0, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, _BLK)
 
 
 @njit(**_P)
@@ -241,6 +249,7 @@ def profile(repeats: int = 9, n: int = 2000) -> dict[str, float]:
         "project": lambda: _project(*arrays, n, _BLK),
         "copy": lambda: _copy(*arrays, n, _BLK),
         "deriv": lambda: _deriv(X, T, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, n),
+        "deriv_step": lambda: _deriv_step(X, T, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, n),
         "deriv_stage": lambda: _deriv_stage(X, T, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, n),
         "step": step,
         "step_same": lambda: step(Xsame),
@@ -277,10 +286,11 @@ def main(argv=None) -> int:
         print(f"    {name:40s} {v:7.1f}  ({100 * v / m['deriv_stage']:4.1f} %)")
     rest = m["deriv_stage"] - sum(stage_parts.values())
     print(f"    {'what remains (sums, W traffic, calls)':40s} {rest:7.1f}  ({100 * rest / m['deriv_stage']:4.1f} %)")
-    print(f"  one derivative with diagnostics (stage 1): {m['deriv']:7.1f}   "
+    print(f"  one derivative with every diagnostic (stage 1 of a step that records a row): {m['deriv']:7.1f}   "
           f"(struts with diagnostics {m['struts']:.1f} against {m['struts_stage']:.1f})")
-    derivs = m["deriv"] + 3 * m["deriv_stage"]
-    print(f"  the whole RK4 step (run_batch, one block, one thread): {m['step']:7.1f}")
+    print(f"  one derivative with what the step reads (stage 1 of the other steps): {m['deriv_step']:7.1f}")
+    derivs = m["deriv_step"] + 3 * m["deriv_stage"]
+    print(f"  the whole RK4 step (run_batch, one block, one thread, no rows): {m['step']:7.1f}")
     print(f"    the same with every lane in the same state (as bench_physics.py's batch): {m['step_same']:7.1f}")
     print(f"    of which the projections (project_body, project_strut on every strut): "
           f"{m['project'] - m['copy']:7.1f}")

@@ -9,11 +9,12 @@ record rate) are timed the same way, and the rest follows by difference:
 - aerodynamics: ISA density, angles (atan2, asin, exp, sin, cos), coefficients, thrust, gravity;
 - gear: each strut's turning angle and its forces and state derivatives;
 - structure points: the bound that skips them, or all of them when it does not;
-- rigid body, sums, flags and diagnostics: one derivative with its diagnostics and three
-  without (RK4's later stages, ``eval_one_stage``) less the parts above (which are timed with
-  the diagnostics, so a little of the stages' saving shows here);
+- rigid body, sums, flags and diagnostics: one derivative with what the step reads
+  (``DIAG_STEP``, a step that records no row) and three without diagnostics (RK4's later stages,
+  ``DIAG_NONE``) less the parts above (which are timed with ``DIAG_STEP``, so a little of the
+  stages' saving shows here);
 - RK4 bookkeeping: four stages, the event checks, the projection, less those derivatives;
-- recording: rows at the record rate.
+- recording: rows at the record rate, with every diagnostic (``DIAG_ALL``) at their steps.
 
 Figures are per RK4 step (four derivatives), CPU time of the thread, medians of interleaved
 repeats, so that other work on the machine disturbs them less than wall time would.
@@ -27,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from sim_core.physics import layout as ix
+from sim_core.physics.layout import DIAG_ALL, DIAG_NONE, DIAG_STEP
 from sim_core.physics.aero import aero_angles
 from sim_core.physics.atmosphere import isa_density
 from sim_core.physics.gear import struts_forces_at
@@ -71,7 +73,7 @@ def _gear(XS, B, S, U, dX, dS, n):
         # as eval_lane_at does: the struts part by part (turning angle, oleo, runway, forces)
         f = struts_forces_at(X.ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, U.ctypes.data, dX.ctypes.data,
                              dS.ctypes.data, S.shape[0], r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8],
-                             r[12], X[ix.GEAR, 0] >= 0.999, B[ix.B_RWY_ON, 0] > 0.5, True)
+                             r[12], X[ix.GEAR, 0] >= 0.999, B[ix.B_RWY_ON, 0] > 0.5, DIAG_STEP)
         acc += f[0] + f[2] + f[4]
         acc += r[0]
     return acc
@@ -99,7 +101,18 @@ def _deriv(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
     for it in range(n):
         eval_lane_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
                      U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
-                     flags.ctypes.data, S.shape[0], P.shape[0], True)
+                     flags.ctypes.data, S.shape[0], P.shape[0], DIAG_ALL)
+        acc += dX[ix.U, 0] + dX[ix.R, 0]
+    return acc
+
+
+@njit(**_P)
+def _deriv_step(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
+    acc = 0.0
+    for it in range(n):
+        eval_lane_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
+                     U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
+                     flags.ctypes.data, S.shape[0], P.shape[0], DIAG_STEP)
         acc += dX[ix.U, 0] + dX[ix.R, 0]
     return acc
 
@@ -110,7 +123,7 @@ def _deriv_stage(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
     for it in range(n):
         eval_lane_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
                      U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
-                     flags.ctypes.data, S.shape[0], P.shape[0], False)
+                     flags.ctypes.data, S.shape[0], P.shape[0], DIAG_NONE)
         acc += dX[ix.U, 0] + dX[ix.R, 0]
     return acc
 
@@ -152,6 +165,7 @@ def profile(sim, n: int = 20000, repeats: int = 7) -> tuple[dict[str, float], fl
         "points": (lambda: _points(XS, B, P, pmax, n, False), n),
         "points_all": (lambda: _points(XS, B, P, pmax, n, True), n),
         "deriv": (lambda: _deriv(XS, B, S, P, U, pmax, dX, dS, dG, fl, n), n),
+        "deriv_step": (lambda: _deriv_step(XS, B, S, P, U, pmax, dX, dS, dG, fl, n), n),
         "deriv_stage": (lambda: _deriv_stage(XS, B, S, P, U, pmax, dX, dS, dG, fl, n), n),
         "step": (lambda: step(0), n_steps),
         "step_rec": (lambda: step(every), n_steps),
@@ -172,7 +186,8 @@ def profile(sim, n: int = 20000, repeats: int = 7) -> tuple[dict[str, float], fl
         f"gear ({ns} struts)": 4 * (m["gear"] - kin),
         f"structure points ({npts}, skipped by the bound)": 4 * (m["points"] - kin),
     }
-    derivs = m["deriv"] + 3 * m["deriv_stage"]   # the first stage with diagnostics, three without
+    # the first stage with what the step reads (a step without a row), three without diagnostics
+    derivs = m["deriv_step"] + 3 * m["deriv_stage"]
     parts["rigid body, sums, flags, diagnostics"] = derivs - sum(parts.values())
     parts["RK4 bookkeeping (stages, checks, projection)"] = m["step"] - derivs
     parts["recording (rows at the record rate)"] = m["step_rec"] - m["step"]

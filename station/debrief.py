@@ -553,6 +553,7 @@ class DebriefView:
         self._Scene = StationScene
         self.scene = StationScene(self.server.scene, aircraft, show_failures=not self.trainee)
         self._lock = threading.RLock()
+        self._slider_lock = threading.Lock()     # a leaf lock: the timeline's swap (``_make_slider``)
         self.run: DebriefRun | None = None
         self.entries: list[RunEntry] = []
         self.t = 0.0
@@ -720,17 +721,22 @@ class DebriefView:
         return run
 
     def _make_slider(self, run: DebriefRun) -> None:
-        """The timeline of ``run``: its range, one record per step, the events as marks."""
-        old = self.gui_time
-        with self.gui_playback_folder:
-            self.gui_time = self.server.gui.add_slider(
-                "Time [s]", run.start, max(run.end, run.start + 1e-3), max(1e-3, round(run.record_dt, 6)), run.start,
-                marks=run.marks(), order=self._slider_order)
-        self.gui_time.on_update(_safe(self._slider_moved, "Timeline", self._notify))
-        try:
-            old.remove()
-        except Exception:
-            pass
+        """The timeline of ``run``: its range, one record per step, the events as marks. One
+        swap at a time (``_slider_lock``): viser runs callbacks on several threads, and two opens
+        at once (a double click) each took the same old slider, removed it twice and left a
+        timeline of its own on the screen."""
+        with self._slider_lock:
+            old = self.gui_time
+            with self.gui_playback_folder:
+                slider = self.server.gui.add_slider(
+                    "Time [s]", run.start, max(run.end, run.start + 1e-3), max(1e-3, round(run.record_dt, 6)),
+                    run.start, marks=run.marks(), order=self._slider_order)
+            slider.on_update(_safe(self._slider_moved, "Timeline", self._notify))
+            self.gui_time = slider
+            try:
+                old.remove()
+            except Exception:
+                pass
 
     def export(self) -> Path | None:
         """Write the opened run's shareable page (``sim_core.report.report_html``) into its folder."""

@@ -1,7 +1,9 @@
-"""The batch kernel's derivative (``kernel.eval_block``, RK4's first stage with the diagnostics,
-and ``eval_block_stage``, its later stages) gives every lane exactly what the single-aircraft
-derivative (``kernel.diagnostics``) gives that aircraft alone: the state derivative, the strut
-and global diagnostics, the contact flags and the threshold flag, bit for bit.
+"""The batch kernel's derivative (``kernel.eval_block``, RK4's first stage with every diagnostic
+at a step that records a row; ``eval_block_step``, the first stage of the other steps, with what
+the step reads; ``eval_block_stage``, the later stages) gives every lane exactly what the
+single-aircraft derivative (``kernel.diagnostics``) gives that aircraft alone: the state
+derivative, the strut and global diagnostics it fills, the contact flags and the threshold
+flag, bit for bit.
 
 The sweep's byte-identity tests (tests/test_sweep.py) cover the states a sweep reaches; this
 one puts side by side, in one block, the branches of the strut that a sweep seldom takes: a
@@ -15,11 +17,19 @@ import pytest
 
 from conftest import ROOT
 from sim_core.physics import kernel, layout as ix
+from sim_core.physics.layout import DIAG_ALL, DIAG_NONE, DIAG_STEP
 from sim_core.scenario import load_scenario
 from sim_core.simulation import Simulation
 
 SCEN = ROOT / "assets" / "scenarios"
 BLK = kernel.BATCH_BLOCK
+MODES = pytest.mark.parametrize("diag", [DIAG_ALL, DIAG_STEP, DIAG_NONE],
+                                ids=["first stage with a row", "first stage", "later stages"])
+# what DIAG_STEP fills of a strut's diagnostics (the weight on wheels, the threshold forces that
+# the peaks keep too, the friction limits of the bristle projection); it leaves the others as
+# they were
+STEP_DIAG = [ix.D_WOW, ix.D_F_OLEO, ix.D_F_TIRE, ix.D_MU_X, ix.D_MU_Y]
+OTHER_DIAG = [j for j in range(ix.N_STRUT_DIAG) if j not in STEP_DIAG]
 
 
 def _states():
@@ -119,7 +129,7 @@ def _block(states, diag, width=BLK):
     flags = np.full((ns + npts, BLK), -7, dtype=np.int64)
     thr = np.zeros(BLK, dtype=np.int64)
     W = np.zeros((kernel.N_W, BLK))
-    f = kernel.eval_block if diag else kernel.eval_block_stage
+    f = {DIAG_ALL: kernel.eval_block, DIAG_STEP: kernel.eval_block_step, DIAG_NONE: kernel.eval_block_stage}[diag]
     f(X, T, 0.0, B, S, P, U, pmax, dX, dS, dG, flags, thr, W, width)
     return dX, dS, dG, flags, thr
 
@@ -151,7 +161,7 @@ def test_the_states_take_the_branches_they_are_named_for():
     assert got["roll nose shimmy and blowout"][1][0, ix.D_PSI_T] != 0.0
 
 
-@pytest.mark.parametrize("diag", [True, False], ids=["first stage", "later stages"])
+@MODES
 def test_every_lane_of_a_block_is_the_aircraft_alone(diag):
     states = _states()
     dX, dS, dG, flags, thr = _block(states, diag)
@@ -160,14 +170,18 @@ def test_every_lane_of_a_block_is_the_aircraft_alone(diag):
         dx1, dS1, dG1, flags1, thr1 = _single(states[k % len(states)])
         assert _same_bits(dX[:, k], dx1), f"lane {k} ({name}): state derivative"
         assert _same_bits(dS[:, ix.D_WOW, k], dS1[:, ix.D_WOW]), f"lane {k} ({name}): weight on wheels"
-        if diag:
+        if diag == DIAG_ALL:
             assert _same_bits(dS[:, :, k], dS1), f"lane {k} ({name}): strut diagnostics"
             assert _same_bits(dG[:, k], dG1), f"lane {k} ({name}): global diagnostics"
+        if diag == DIAG_STEP:
+            assert _same_bits(dS[:, STEP_DIAG, k], dS1[:, STEP_DIAG]), f"lane {k} ({name}): the step's diagnostics"
+            assert np.isnan(dS[:, OTHER_DIAG, k]).all() and np.isnan(dG[:, k]).all(), f"lane {k} ({name})"
+        if diag != DIAG_NONE:
             assert flags[:, k].tolist() == flags1.tolist(), f"lane {k} ({name}): contact flags"
             assert thr[k] == thr1, f"lane {k} ({name}): threshold"
 
 
-@pytest.mark.parametrize("diag", [True, False], ids=["first stage", "later stages"])
+@MODES
 def test_a_narrow_block_computes_its_own_lanes_and_touches_no_other(diag):
     """A block of fewer aircraft runs on fewer lanes (``kernel.block_width``): those lanes are
     the aircraft alone, bit for bit, and the lanes beyond its width keep what they held."""
@@ -179,12 +193,12 @@ def test_a_narrow_block_computes_its_own_lanes_and_touches_no_other(diag):
         name = states[k % len(states)][0]
         dx1, dS1, _dG1, flags1, _thr1 = _single(states[k % len(states)])
         assert _same_bits(dX[:, k], dx1), f"lane {k} ({name}): state derivative"
-        if diag:
-            assert _same_bits(dS[:, :, k], dS1), f"lane {k} ({name}): strut diagnostics"
+        filled = STEP_DIAG if diag == DIAG_STEP else list(range(ix.N_STRUT_DIAG))
+        if diag != DIAG_NONE:
+            assert _same_bits(dS[:, filled, k], dS1[:, filled]), f"lane {k} ({name}): strut diagnostics"
             assert flags[:, k].tolist() == flags1.tolist(), f"lane {k} ({name}): contact flags"
     assert np.isnan(dX[:, width:]).all() and np.isnan(dS[:, :, width:]).all()
-    if diag:
-        assert np.isnan(dG[:, width:]).all() and (flags[:, width:] == -7).all()
+    assert np.isnan(dG[:, width:]).all() and (flags[:, width:] == -7).all()
 
 
 def _five_strut_states():
@@ -215,7 +229,7 @@ def _five_strut_states():
     return out
 
 
-@pytest.mark.parametrize("diag", [True, False], ids=["first stage", "later stages"])
+@MODES
 def test_an_aircraft_of_five_struts_is_the_same_in_a_block_and_alone(diag):
     """Any number of struts other than three takes ``gear.struts_forces_at``' chunked loop in the
     single-aircraft derivative; it too gives every lane of a block (``strut_core`` strut after
@@ -227,10 +241,50 @@ def test_an_aircraft_of_five_struts_is_the_same_in_a_block_and_alone(diag):
     for k, state in enumerate(states):
         dx1, dS1, dG1, flags1, thr1 = _single(state)
         assert _same_bits(dX[:, k], dx1), f"lane {k} ({state[0]}): state derivative"
-        if diag:
+        if diag == DIAG_ALL:
             assert _same_bits(dS[:, :, k], dS1), f"lane {k} ({state[0]}): strut diagnostics"
             assert _same_bits(dG[:, k], dG1), f"lane {k} ({state[0]}): global diagnostics"
+        if diag == DIAG_STEP:
+            assert _same_bits(dS[:, STEP_DIAG, k], dS1[:, STEP_DIAG]), f"lane {k} ({state[0]}): the step's"
+        if diag != DIAG_NONE:
             assert flags[:, k].tolist() == flags1.tolist(), f"lane {k} ({state[0]}): contact flags"
+
+
+@pytest.mark.parametrize("which", ["tricycle", "five struts"])
+def test_the_single_aircraft_first_stage_without_a_row_fills_what_the_step_reads(which):
+    """``kernel.eval_one_step`` (``DIAG_STEP``: the first stage of a step that records no row, as
+    ``run_aircraft`` takes it) gives the derivative, the contact flags, the threshold flag and the
+    strut diagnostics the step reads with the bits of every-diagnostic ``diagnostics``, and
+    writes no other diagnostic. With the tire's threshold force below a strut's load, the
+    threshold flag is raised in both."""
+    states = _states() if which == "tricycle" else _five_strut_states()
+    low = []
+    for name, x, t, B, S, P, U in states[:2]:
+        S = S.copy()
+        S[1, ix.SP_TH_TIRE] = 1.0   # 1 N: exceeded by a loaded strut, not by one in the air
+        low.append((name + " low threshold", x, t, B, S, P, U))
+    raised = 0
+    for state in states + low:
+        name, x, t, B, S, P, U = state
+        dx1, dS1, _dG1, flags1, thr1 = _single(state)
+        ns, npts = S.shape[0], P.shape[0]
+        Bl, Sl = kernel.extended_params(B, S)
+        Pl = np.ascontiguousarray(P).reshape((npts, 3, 1))
+        pmax = np.zeros((6, 1))
+        kernel.point_extent(Pl, pmax, 0)
+        dx = np.full((x.size, 1), np.nan)
+        dS = np.full((ns, ix.N_STRUT_DIAG, 1), np.nan)
+        dG = np.full((ix.N_GLOBAL_DIAG, 1), np.nan)
+        flags = np.full((ns + npts, 1), -7, dtype=np.int64)
+        thr = kernel.eval_one_step(x.reshape((-1, 1)).copy(), t, Bl, Sl, Pl, U.reshape((-1, 1)).copy(), pmax, dx,
+                                   dS, dG, flags)
+        assert _same_bits(dx[:, 0], dx1), f"{name}: state derivative"
+        assert _same_bits(dS[:, STEP_DIAG, 0], dS1[:, STEP_DIAG]), f"{name}: the step's diagnostics"
+        assert np.isnan(dS[:, OTHER_DIAG, 0]).all() and np.isnan(dG).all(), f"{name}: wrote other diagnostics"
+        assert flags[:, 0].tolist() == flags1.tolist(), f"{name}: contact flags"
+        assert int(thr) == thr1, f"{name}: threshold"
+        raised += thr1
+    assert raised >= 1   # the low thresholds are exceeded: the flag is checked both ways
 
 
 def test_the_single_derivative_refuses_arrays_it_would_misread():

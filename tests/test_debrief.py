@@ -175,6 +175,61 @@ def test_run_table_cache_and_callbacks_that_cannot_raise(record_dir, tmp_path):
         view.stop()
 
 
+def test_two_opens_at_once_leave_one_timeline_on_the_screen(tmp_path):
+    """viser runs callbacks on several threads: two opens at once (a double click on "Open the
+    run") each replace the timeline slider. They must not remove the same old slider twice and
+    each add one (two timelines on the screen). A stand-in slider that takes a moment to appear,
+    as a message to the browser does; 2 threads x 40 swaps started together."""
+    import threading
+    from types import SimpleNamespace
+    from unittest import mock
+
+    view = DebriefView(free_port(), tmp_path, start_thread=False)
+    problems: list[str] = []
+    live: list[object] = []
+
+    class Slider:
+        def __init__(self, *a, **k):
+            self.removed = False
+            time.sleep(0.002)   # the slider's message on its way: the window of the race
+            live.append(self)
+
+        def on_update(self, fn):
+            return fn
+
+        def remove(self):
+            if self.removed:
+                problems.append("removed twice")
+            self.removed = True
+            if self in live:
+                live.remove(self)
+
+    run = SimpleNamespace(start=0.0, end=10.0, record_dt=0.01, marks=lambda: ())
+    barrier = threading.Barrier(2)
+
+    def swap():
+        try:
+            for _ in range(40):
+                barrier.wait(timeout=10)
+                view._make_slider(run)
+        except Exception as exc:   # viser refuses a folder entered from two threads at once
+            problems.append(repr(exc))
+            barrier.abort()
+
+    try:
+        with mock.patch.object(view.server.gui, "add_slider", side_effect=Slider):
+            threads = [threading.Thread(target=swap) for _ in range(2)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join(timeout=30)
+        assert not problems
+        assert not any(t.is_alive() for t in threads)
+        assert len(live) == 1 and view.gui_time is live[0]
+    finally:
+        view.stop()
+
+
 def test_a_recording_that_stopped_early_is_truncated(record_dir, tmp_path):
     import json
     d = tmp_path / "20261216-080000-runway"

@@ -48,6 +48,7 @@ import math
 from numba import njit
 
 from . import layout as ix
+from .layout import DIAG_ALL, DIAG_STEP
 from .fused import dot3, fma
 from .views import f64_view, stack_array
 
@@ -292,8 +293,8 @@ def strut_core(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, 
     The strut's states are ``X[off:off+4, k]``; ``R..`` is L_EB; ``psi, cpsi, spsi, f_imp`` come
     from ``strut_turn``, ``f_pn`` from ``oleo_pneumatic``; ``U`` gives the brake pedals. (At most 30 arguments: beyond that Python
     passes them as a tuple, which numba cannot inline.) Writes d/dt of (L, L', z_x, z_y) into ``dX[off:off+4, k]`` and the
-    diagnostics into ``dS[i, :, k]``: all of them if ``diag`` (a constant at every call site), else
-    only ``D_WOW`` (RK4's later stages need no diagnostics; ``diag`` changes no other value).
+    diagnostics into ``dS[i, :, k]``, as many as ``diag`` asks (``layout.DIAG_NONE``, ``DIAG_STEP`` or
+    ``DIAG_ALL``, a constant at every call site; ``diag`` changes no other value).
     ``S`` carries the derived parameters (``layout.SD_*``).
     Returns (Fx, Fy, Fz, Mx, My, Mz) on the airframe [N, N m], body axes, moments about the CG;
     these include the wheel's weight, which the airframe carries (fully while retracted).
@@ -491,22 +492,23 @@ def strut_force(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, c,
     Wmx, Wmy, Wmz = (ay * Wz - az * Wy, az * Wx - ax * Wz, ax * Wy - ay * Wx) if attached else (0.0, 0.0, 0.0)
 
     dS[i, ix.D_WOW, k] = 1.0 if contact else 0.0
-    if diag:
+    if diag >= DIAG_STEP:   # what the step reads (layout.DIAG_STEP)
+        dS[i, ix.D_F_OLEO, k] = f_strut if active else 0.0
+        dS[i, ix.D_F_TIRE, k] = f_total if active else 0.0
+        dS[i, ix.D_MU_X, k] = mu_x
+        dS[i, ix.D_MU_Y, k] = mu_y
+    if diag == DIAG_ALL:
         r_now = S[i, ix.SP_RT, k] if S[i, ix.SP_TIRE, k] > 0.5 else S[i, ix.SP_RR, k]
         dS[i, ix.D_L, k] = Lc if active else L
         dS[i, ix.D_LD, k] = ld_out
         dS[i, ix.D_LDD, k] = ldd
         dS[i, ix.D_ZG, k] = zg
-        dS[i, ix.D_F_OLEO, k] = f_strut if active else 0.0
-        dS[i, ix.D_F_TIRE, k] = f_total if active else 0.0
         dS[i, ix.D_F_NORMAL, k] = n_force
         dS[i, ix.D_F_ROLL, k] = fx
         dS[i, ix.D_F_SIDE, k] = fy + f_imp if active else 0.0
         dS[i, ix.D_PSI_T, k] = psi if active else 0.0
         dS[i, ix.D_HUB_H, k] = hub_h
         dS[i, ix.D_BOTTOM_H, k] = hub_h - r_now
-        dS[i, ix.D_MU_X, k] = mu_x
-        dS[i, ix.D_MU_Y, k] = mu_y
     if not active:
         Fx, Fy, Fz, Mx, My, Mz = Wx, Wy, Wz, Wmx, Wmy, Wmz
     return Fx, Fy, Fz, Mx, My, Mz
@@ -593,7 +595,7 @@ def struts_forces_at(x, t, b, s, u, dx, ds, ns, R00, R01, R02, R10, R11, R12, R2
     (if ``rwy``) and ``strut_core`` strut after strut would do them (the same derivatives,
     diagnostics and sums), part by part (the comment above). Returns the struts' force and
     moment on the airframe summed in strut order (Fx, Fy, Fz, Mx, My, Mz). ``diag`` must be a
-    compile-time constant (literal ``True`` or ``False``)."""
+    compile-time constant (``layout.DIAG_NONE``, ``DIAG_STEP`` or ``DIAG_ALL``)."""
     if ns == 3:
         return _struts3_at(x, t, b, s, u, dx, ds, R00, R01, R02, R10, R11, R12, R20, R21, R22, gs, deployed,
                            rwy, diag)
@@ -621,7 +623,7 @@ def _contact_of(X, k, t, B, S, U, dX, dS, R00, R01, R02, R10, R11, R12, R20, R21
     f_pn = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
     if rwy:
         strut_runway(X, B, S, i, k, R00, R01, R02, R10, R11, R12)
-    fold_c = fold_cos(S, i, k, X, deployed) if diag else 1.0
+    fold_c = fold_cos(S, i, k, X, deployed) if diag == DIAG_ALL else 1.0
     c = strut_contact(S, i, k, X, off, R00, R01, R02, R10, R11, R12, R20, R21, R22, B, U, deployed, cpsi, spsi,
                       fold_c, dX, dS, diag)
     return c, psi, f_imp, f_pn

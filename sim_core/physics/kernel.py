@@ -41,8 +41,10 @@ derivative multiplies where it divided; the aerodynamics take sin and cos of alp
 and one exponential from the other (``aero.aero_angles``). These change the last bits of the
 results (within 1e-9 of each quantity's scale: ``tests/test_golden_tolerance.py``); both paths
 make the same rewrites, so a batch lane still gives the single aircraft's bytes. RK4's stages
-2-4 call the derivative without the diagnostics nobody reads (``diag`` False: the same
-derivative).
+2-4 call the derivative without the diagnostics nobody reads (``diag`` ``DIAG_NONE``: the same
+derivative), and the first stage fills every diagnostic only at a step that records a row
+(``DIAG_ALL``); at the others only what the step reads (``DIAG_STEP``: the flags, the threshold
+forces and peaks, the friction limits; eighteenth round).
 The step passes the derivative its arrays by address (``eval_lane_at``, tenth round): a call with
 ten arrays as arguments cost more than a tenth of the step.
 
@@ -63,6 +65,7 @@ from numba import njit, prange
 from numba.np.arrayobj import reshape_unchecked
 
 from . import layout as ix
+from .layout import DIAG_ALL, DIAG_NONE, DIAG_STEP
 from .aero import aero_angles, aero_coeffs, angle_inputs, angles_finish, blend_input
 from .atmosphere import isa_density
 from .fused import dot3, fma, rk4_sum
@@ -243,10 +246,12 @@ def eval_lane_at(x_at, t, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at, dg_at, 
     K = 1, as ``run_aircraft`` lays them out; ``ns`` struts, ``npts`` structure points). Fills
     ``dX``, the strut diagnostics ``dS``, the global diagnostics ``dG`` and the contact
     ``flags`` (weight on wheels per strut, then touching per structure point). Returns True if a
-    pilot-caused threshold force is exceeded. With ``diag`` False (RK4's later stages, whose
-    diagnostics nobody reads) only ``dX`` is filled (and ``dS``'s weight on wheels) and the
-    result is False; the derivative is the same. ``diag`` must be a compile-time constant (a
-    literal ``True`` or ``False`` in the caller: from Python, call ``eval_one``)."""
+    pilot-caused threshold force is exceeded. ``diag`` says how much besides ``dX`` is filled:
+    ``DIAG_ALL`` everything; ``DIAG_STEP`` what the stepping loop reads (the flags, the result,
+    and of ``dS`` the weight on wheels, the oleo and tire forces and the friction limits);
+    ``DIAG_NONE`` (RK4's later stages) only ``dS``'s weight on wheels, and the result is False.
+    The derivative is the same. ``diag`` must be a compile-time constant (a literal in the
+    caller: from Python, call ``eval_one``, ``eval_one_step`` or ``eval_one_stage``)."""
     X, B, S, P, U, pmax, dX, dS, dG, flags = _one_at(x_at, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at,
                                                    dg_at, flags_at, ns, npts)
     k = 0
@@ -273,7 +278,7 @@ def eval_lane_at(x_at, t, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at, dg_at, 
             mass += S[i, ix.SP_M2, k]
         wow = dS[i, ix.D_WOW, k] > 0.5
         any_wow = any_wow or wow
-        if diag:
+        if diag >= DIAG_STEP:
             flags[i, k] = 1 if wow else 0
             if over_threshold(S, i, k, dS):
                 threshold = True
@@ -286,7 +291,7 @@ def eval_lane_at(x_at, t, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at, dg_at, 
 
     n_touch = 0
     if struct_bound(X, k, pmax, R20, R21, R22) < STRUCT_SKIP_M:
-        if diag:
+        if diag >= DIAG_STEP:
             for j in range(npts):
                 flags[ns + j, k] = 0
     else:
@@ -300,12 +305,12 @@ def eval_lane_at(x_at, t, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at, dg_at, 
             Mx += cmx
             My += cmy
             Mz += cmz
-            if diag:
+            if diag >= DIAG_STEP:
                 flags[ns + j, k] = 1 if touching else 0
             if touching:
                 n_touch += 1
     rigid_body(X, B, U, k, dX, Fx, Fy, Fz, Mx, My, Mz, mass, ven, vee, ved, any_wow)
-    if diag:
+    if diag == DIAG_ALL:
         global_diagnostics(dX, dG, k, gfx, gfy, gfz, gmx, gmy, gmz, n_touch, thrust, alpha, beta, V, rho)
     return threshold
 
@@ -314,13 +319,20 @@ def eval_lane_at(x_at, t, b_at, s_at, p_at, u_at, pmax_at, dx_at, ds_at, dg_at, 
 def eval_one(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
     """``eval_lane_at`` of one aircraft's arrays, with its diagnostics (for callers outside the
     stepping loop: ``diagnostics``, tests, benchmarks)."""
-    return _eval_arrays(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, True)
+    return _eval_arrays(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, DIAG_ALL)
+
+
+@njit(**_NORC)
+def eval_one_step(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
+    """``eval_one`` with only what the step reads (``DIAG_STEP``: a first stage that records no
+    row): the same ``dX``, flags and result."""
+    return _eval_arrays(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, DIAG_STEP)
 
 
 @njit(**_NORC)
 def eval_one_stage(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_):
     """``eval_one`` without the diagnostics (RK4's stages 2-4): the same ``dX``."""
-    return _eval_arrays(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, False)
+    return _eval_arrays(X_, t, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, DIAG_NONE)
 
 
 @njit(**_LANE)
@@ -553,7 +565,13 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
     for i in range(n_steps):
         step = step0 + i
         t = step * dt
-        threshold = eval_lane_at(a_x, t, a_b, a_s, a_p, a_u, a_pmax, a_k1, a_ds, a_dg, a_flags, ns, npts, True)
+        row = rec_phase == 0 and n_rec < rec.shape[1]
+        if row:   # every diagnostic for the row; else what the step reads (layout.DIAG_STEP)
+            threshold = eval_lane_at(a_x, t, a_b, a_s, a_p, a_u, a_pmax, a_k1, a_ds, a_dg, a_flags, ns, npts,
+                                     DIAG_ALL)
+        else:
+            threshold = eval_lane_at(a_x, t, a_b, a_s, a_p, a_u, a_pmax, a_k1, a_ds, a_dg, a_flags, ns, npts,
+                                     DIAG_STEP)
         if threshold:
             return i, ix.STOP_THRESHOLD, n_rec
         if flags_changed(flags, flags_prev, nf):
@@ -565,7 +583,7 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
                 peaks[s, 0] = dS[s, ix.D_F_OLEO, 0]
             if dS[s, ix.D_F_TIRE, 0] > peaks[s, 1]:
                 peaks[s, 1] = dS[s, ix.D_F_TIRE, 0]
-        if rec_phase == 0 and n_rec < rec.shape[1]:
+        if row:
             record_row(rec, 0, n_rec, t, X, 0, dG, dS, U)
             n_rec += 1
         if rec_phase >= 0:
@@ -574,15 +592,15 @@ def _run_lane(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_r
             x_prev[j, 0] = X[j, 0]
             xt[j, 0] = fma(half, k1[j, 0], X[j, 0])
         eval_lane_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k2, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
-                     npts, False)
+                     npts, DIAG_NONE)
         for j in range(nx):
             xt[j, 0] = fma(half, k2[j, 0], X[j, 0])
         eval_lane_at(a_xt, t + half, a_b, a_s, a_p, a_u, a_pmax, a_k3, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
-                     npts, False)
+                     npts, DIAG_NONE)
         for j in range(nx):
             xt[j, 0] = fma(dt, k3[j, 0], X[j, 0])
         eval_lane_at(a_xt, t + dt, a_b, a_s, a_p, a_u, a_pmax, a_k4, a_ds_tmp, a_dg_tmp, a_flags_tmp, ns,
-                     npts, False)
+                     npts, DIAG_NONE)
         total = 0.0
         for j in range(nx):
             X[j, 0] = rk4_sum(X[j, 0], dt, k1[j, 0], k2[j, 0], k3[j, 0], k4[j, 0])
@@ -675,7 +693,14 @@ def eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_,
     loop over the lanes per part (the arithmetic ones vectorise), intermediate values in ``W``;
     the same operations in the same order per lane. ``thr[k]``: 1 if a threshold is
     exceeded."""
-    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, True)
+    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, DIAG_ALL)
+
+
+@njit(**_NORC)
+def eval_block_step(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m):
+    """``eval_block`` with only what the step reads (``DIAG_STEP``, as ``eval_one_step``: a first
+    stage at which no lane records a row): the same ``dX``, flags and thresholds."""
+    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, DIAG_STEP)
 
 
 @njit(**_NORC)
@@ -683,7 +708,7 @@ def eval_block_stage(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_,
     """``eval_block`` without the diagnostics (RK4's stages 2-4, as ``eval_one_stage``): the same
     ``dX``; the flags, thresholds and diagnostics are not filled (``dS``'s weight on wheels
     is)."""
-    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, False)
+    _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_, W_, m, DIAG_NONE)
 
 
 @njit(**_LANE)
@@ -724,7 +749,7 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
         off = ix.N_BODY_STATES + ix.STRUT_STATES * i
         block_strut_inputs(X, B, S, U, W, T, toff, i, off, m, diag)
         block_strut_forces(X, B, S, U, W, dX, dS, i, off, m, diag)
-        if diag:   # a loop of its own: the one above writes to no more arrays than it must
+        if diag >= DIAG_STEP:   # a loop of its own: the one above writes to no more arrays than it must
             for k in range(m):
                 flags[i, k] = 1 if dS[i, ix.D_WOW, k] > 0.5 else 0
                 if over_threshold(S, i, k, dS):
@@ -738,7 +763,7 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
         W[W_SKIP, k] = 1.0 if skip else 0.0
         n_skip += 1 if skip else 0
     if n_skip == m:
-        if diag:
+        if diag >= DIAG_STEP:
             for j in range(npts):
                 for k in range(m):
                     flags[ns + j, k] = 0
@@ -750,11 +775,11 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
                     W[5, k], W[6, k], W[7, k], W[8, k], X[ix.X_D, k], X[ix.U, k], X[ix.V, k], X[ix.W, k],
                     X[ix.P, k], X[ix.Q, k], X[ix.R, k])
                 if W[W_SKIP, k] > 0.5:
-                    if diag:
+                    if diag >= DIAG_STEP:
                         flags[ns + j, k] = 0
                 else:
                     add_wrench(W, W_F, k, cfx, cfy, cfz, cmx, cmy, cmz)
-                    if diag:
+                    if diag >= DIAG_STEP:
                         flags[ns + j, k] = 1 if touching else 0
                         if touching:
                             W[W_NTOUCH, k] += 1.0
@@ -762,7 +787,7 @@ def _eval_block(X_, T_, toff, B_, S_, P_, U_, pmax_, dX_, dS_, dG_, flags_, thr_
         rigid_body(X, B, U, k, dX, W[W_F, k], W[W_F + 1, k], W[W_F + 2, k], W[W_F + 3, k],
                    W[W_F + 4, k], W[W_F + 5, k], W[W_MASS, k], W[W_VEN, k], W[W_VEE, k], W[W_VED, k],
                    W[W_WOW, k] > 0.5)
-        if diag:
+        if diag == DIAG_ALL:
             global_diagnostics(dX, dG, k, W[W_G, k], W[W_G + 1, k], W[W_G + 2, k], W[W_G + 3, k],
                                W[W_G + 4, k], W[W_G + 5, k], W[W_NTOUCH, k], W[W_THRUST, k],
                                W[W_ALPHA, k], W[W_BETA, k], W[W_V, k], W[W_RHO, k])
@@ -782,7 +807,7 @@ def add_wrench(W, r, k, fx, fy, fz, mx, my, mz):
 @njit(**_LANE)
 def block_strut_inputs(X, B, S, U, W, T, toff, i, off, m, diag):
     """What ``strut_core`` of strut ``i`` takes besides the state, for the first ``m`` lanes of a
-    block, into the work rows ``W_PSI`` .. ``W_FPN`` (and ``W_FOLD`` if ``diag``): the turning angle
+    block, into the work rows ``W_PSI`` .. ``W_FPN`` (and ``W_FOLD`` if ``diag`` is ``DIAG_ALL``): the turning angle
     and the oleo force, first where they need no transcendental function (``gear.turn_is_plain``:
     no steering angle, shimmy or blowout, a linear oleo), in a loop that vectorises, then with
     ``strut_turn`` and ``oleo_pneumatic`` for the other lanes; on a runway other than dry, the
@@ -801,7 +826,7 @@ def block_strut_inputs(X, B, S, U, W, T, toff, i, off, m, diag):
             W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k], W[W_FIMP, k] = strut_turn(
                 S, i, k, U[ix.IN_STEERING, k], W[W_GS, k], T[k] + toff)
             W[W_FPN, k] = oleo_pneumatic(S, i, k, X[off + ix.S_L, k], X[off + ix.S_LD, k])
-        if diag:
+        if diag == DIAG_ALL:
             W[W_FOLD, k] = fold_cos(S, i, k, X, X[ix.GEAR, k] >= 0.999)
         if B[ix.B_RWY_ON, k] > 0.5:   # a runway condition other than dry (docs/runway.md)
             strut_runway(X, B, S, i, k, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k])
@@ -817,7 +842,7 @@ def block_strut_forces(X, B, S, U, W, dX, dS, i, off, m, diag):
         sfx, sfy, sfz, smx, smy, smz = strut_core(
             S, i, k, X, off, W[0, k], W[1, k], W[2, k], W[3, k], W[4, k], W[5, k], W[6, k], W[7, k],
             W[8, k], B, U, X[ix.GEAR, k] >= 0.999, W[W_PSI, k], W[W_CPSI, k], W[W_SPSI, k],
-            W[W_FIMP, k], W[W_FPN, k], W[W_FOLD, k] if diag else 1.0, dX, dS, diag)
+            W[W_FIMP, k], W[W_FPN, k], W[W_FOLD, k] if diag == DIAG_ALL else 1.0, dX, dS, diag)
         add_wrench(W, W_G, k, sfx, sfy, sfz, smx, smy, smz)
         if S[i, ix.SP_ATTACHED, k] > 0.5:
             W[W_MASS, k] += S[i, ix.SP_M2, k]
@@ -901,14 +926,18 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
         done[k] = 0
         reason[k] = ix.STOP_DONE
         longest = max(longest, n_steps[k])
+    n_rows = rec.shape[1]
     for i in range(longest):
         n_act = 0
+        rows = 0   # lanes that record a row at this step
         for k in range(m):
             if act[k] == 1 and i >= n_steps[k]:
                 act[k] = 0
                 done[k] = n_steps[k]
             n_act += act[k]
             T[k] = (step0[k] + i) * dt
+            if act[k] == 1 and ph[k] == 0 and n_rec[k] < n_rows:
+                rows += 1
         if n_act == 0:
             break
         if n_act < min_active:
@@ -918,7 +947,10 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
                     done[k] = i
                     reason[k] = -1
             break
-        eval_block(X_, T, 0.0, B, S, P, U, pmax, k1_, dS, dG, flags, thr, W, m)
+        if rows > 0:   # every diagnostic, for the rows; else what the step reads (layout.DIAG_STEP)
+            eval_block(X_, T, 0.0, B, S, P, U, pmax, k1_, dS, dG, flags, thr, W, m)
+        else:
+            eval_block_step(X_, T, 0.0, B, S, P, U, pmax, k1_, dS, dG, flags, thr, W, m)
         # which lanes' contact flags changed, for all lanes at once (branch-free: it vectorises;
         # issue 17: the lane-by-lane search below, run on every lane, cost the step about 2 %)
         for k in range(m):
@@ -961,7 +993,7 @@ def _run_block(X_, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, w
                     peaks[a, s, 0] = dS[s, ix.D_F_OLEO, k]
                 if dS[s, ix.D_F_TIRE, k] > peaks[a, s, 1]:
                     peaks[a, s, 1] = dS[s, ix.D_F_TIRE, k]
-            if ph[k] == 0 and n_rec[k] < rec.shape[1]:
+            if ph[k] == 0 and n_rec[k] < n_rows:
                 record_row(rec, a, n_rec[k], T[k], X, k, dG, dS, U)
                 n_rec[k] += 1
             if ph[k] >= 0:

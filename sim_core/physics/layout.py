@@ -240,6 +240,15 @@ D_BOTTOM_H = 12      # height of the undeformed wheel bottom above the runway [m
 D_MU_X = 13          # friction limit coefficient along x_T (rolling + brake, capped)
 D_MU_Y = 14          # friction limit coefficient along y_T
 N_STRUT_DIAG = 15
+# What a derivative fills besides dX (its ``diag``, a compile-time constant at every call site):
+# RK4's later stages only D_WOW; the step's first stage also what the step itself reads (the
+# contact flags, the pilot-caused threshold forces D_F_OLEO and D_F_TIRE, which the peaks keep too,
+# and the friction limits D_MU_X, D_MU_Y of the bristle projection); a step that records a row
+# every diagnostic, strut and global (issue 17: the others at every step cost the single
+# aircraft's step some 5 %).
+DIAG_NONE = 0
+DIAG_STEP = 1
+DIAG_ALL = 2
 D_ZG_MAX = 1.0e4
 
 # --- whole-aircraft diagnostics -------------------------------------------------------------------
