@@ -74,6 +74,9 @@ class DesignerView:
         self.sweep_results: list[tuple[str, dict[str, np.ndarray]]] = []
         self._cancel = threading.Event()
         self._worker: threading.Thread | None = None
+        # a run, drop test or study is checked and started under this lock: viser runs callbacks
+        # on several threads, and two clicks at once both found nothing running and both started
+        self._start_lock = threading.Lock()
         self.handles: dict[tuple, Any] = {}
         gui = server.gui
         # the designer's page has no 3D scene to show: the panel (forms, plots, tables) gets the room
@@ -284,13 +287,17 @@ class DesignerView:
 
     # --- runs --------------------------------------------------------------------------------
     def _start(self, sweep: bool):
+        with self._start_lock:
+            self._check_idle()
+            self._cancel.clear()
+            self.gui_cancel.disabled = False
+            self.gui_run.disabled = self.gui_sweep_run.disabled = True
+            self._worker = threading.Thread(target=self._work, args=(sweep,), daemon=True, name="designer")
+            self._worker.start()
+
+    def _check_idle(self) -> None:
         if self._worker is not None and self._worker.is_alive():
             raise ConfigError("designer", "run", "busy", "a run is already in progress (Cancel it first)")
-        self._cancel.clear()
-        self.gui_cancel.disabled = False
-        self.gui_run.disabled = self.gui_sweep_run.disabled = True
-        self._worker = threading.Thread(target=self._work, args=(sweep,), daemon=True, name="designer")
-        self._worker.start()
 
     def _work(self, sweep: bool):
         try:
@@ -370,23 +377,23 @@ class DesignerView:
         """The regulation's drop of this aircraft (sim_core.droptest), on its own thread: the
         designer's metrics (efficiency, load factor, stroke, rebound, with the linear model's
         beside an oleo-pneumatic set) and the load-stroke curve."""
-        if self._worker is not None and self._worker.is_alive():
-            raise ConfigError("designer", "run", "busy", "a run is already in progress (Cancel it first)")
         what = str(self.gui_cert_what.value)
         strut = None if what == "whole aircraft" else what
         sink = float(self.gui_cert_sink.value)
-        acr = copy.deepcopy(self.ac_raw)
-        self.gui_cert_md.content = "drop test running..."
 
-        def work():
+        def work(acr):
             from sim_core.droptest import run_droptest
             try:
                 res = run_droptest(acr, strut=strut, sink_mps=sink)
                 self._show_drop_test(res)
             except Exception as exc:
                 _report_failure(self.gui_cert_md, "Drop test", exc)
-        self._worker = threading.Thread(target=work, daemon=True, name="designer-droptest")
-        self._worker.start()
+        with self._start_lock:
+            self._check_idle()
+            self.gui_cert_md.content = "drop test running..."
+            self._worker = threading.Thread(target=work, args=(copy.deepcopy(self.ac_raw),), daemon=True,
+                                            name="designer-droptest")
+            self._worker.start()
 
     def _show_drop_test(self, res: dict) -> None:
         viser = self.viser
@@ -427,6 +434,10 @@ class DesignerView:
     def _start_study(self):
         """Start a study (sim_core.montecarlo) of the Run tab's drop on this aircraft. Its inputs
         are recorded in the study's own folder (scenario.toml, aircraft.toml), as a run folder's."""
+        with self._start_lock:   # checked and started at once (``_start_lock``)
+            self._start_study_locked()
+
+    def _start_study_locked(self):
         from datetime import datetime
         from sim_core.montecarlo import start_study
         if self.study is not None and not self.study.done():

@@ -111,6 +111,58 @@ def test_designer_drop_test_shows_the_metrics_and_the_load_stroke_curve(tmp_path
         srv.stop()
 
 
+def test_two_clicks_at_once_start_one_drop_test(tmp_path, monkeypatch):
+    """viser runs callbacks on several threads: two clicks on the drop test at once must start
+    one drop test, and the other click is told that one is running (a ``ConfigError``, which the
+    callback shows), not a second drop test whose curve is drawn into the same folder from
+    another thread. 2 threads x 20 rounds started together; the stand-in drop test takes 50 ms."""
+    import threading
+    import time
+    import viser
+    import sim_core.droptest
+    from support import free_port
+    from conftest import SCENARIOS
+    from sim_core.config import ConfigError
+    from sim_core.scenario import load_scenario
+    from station.designer import DesignerView
+    calls: list[int] = []
+
+    def slow_droptest(*a, **k):
+        calls.append(1)
+        time.sleep(0.05)
+        raise RuntimeError("stand-in drop test")
+    monkeypatch.setattr(sim_core.droptest, "run_droptest", slow_droptest)
+    srv = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        view = DesignerView(srv, load_scenario(SCENARIOS / "rest.toml"), tmp_path / "studies")
+        barrier = threading.Barrier(2)
+        busy: list[int] = []
+        problems: list[str] = []
+
+        def click():
+            try:
+                barrier.wait(timeout=10)
+                view._drop_test()
+            except ConfigError:
+                busy.append(1)
+            except Exception as exc:
+                problems.append(repr(exc))
+        for _ in range(20):
+            before = len(calls)
+            threads = [threading.Thread(target=click) for _ in range(2)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join(timeout=10)
+            view._worker.join(timeout=10)
+            assert not problems
+            assert len(calls) - before == 1, "two clicks at once started two drop tests"
+        assert len(busy) == 20
+        assert "Drop test failed" in view.gui_cert_md.content   # the failure is shown, not raised
+    finally:
+        srv.stop()
+
+
 def test_load_stroke_curves_split_a_loop_into_its_two_branches():
     from station.designer import load_stroke_curves
     t = np.linspace(0.0, np.pi, 101)
