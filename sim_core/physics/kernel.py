@@ -82,6 +82,10 @@ _NORC = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
 # A lane's structure points are skipped while the bound on their depth is below this [m]: far
 # more than the rounding of the bound, far less than any contact.
 STRUCT_SKIP_M = -1e-6
+# ``project_strut`` skips its bristle clamps for a bristle whose spring force is below this
+# fraction of each limit (and of the limit of their sum): then the clamps, computed exactly,
+# would leave it as it is; 1e-9 is some 10^6 times the relative rounding of either side
+BRISTLE_INSIDE = 1.0 - 1e-9
 
 # Aircraft per block of the batch kernel: a compile-time constant (a multiple of the vector
 # width), so that the rows of a block's arrays lie a known distance apart and the compiler can
@@ -484,6 +488,15 @@ def project_strut(X, k, S, i, B, dS):
     if mu_y > 0.0:
         # the spring part of the friction within the same limits as the force (gear.py)
         kappa = B[ix.B_FR_KAPPA, k]
+        # a bristle well inside both limits (by a margin, BRISTLE_INSIDE, far beyond the rounding
+        # of the exact test below) is left as it is: the clamps below would give it back bit for
+        # bit, and they cost two divisions and a square root a strut (issue 17, eighteenth round:
+        # the struts' projection was 7 % of a batch lane-step). A NaN takes the exact path.
+        kzx = kappa * X[off + ix.S_ZX, k]
+        kzy = kappa * X[off + ix.S_ZY, k]
+        if (abs(kzx) < BRISTLE_INSIDE * mu_x and abs(kzy) < BRISTLE_INSIDE * mu_y
+                and fma(kzx, kzx, kzy * kzy) < BRISTLE_INSIDE * (mu_y * mu_y)):
+            return
         zx = min(mu_x / kappa, max(-mu_x / kappa, X[off + ix.S_ZX, k]))
         zy = min(mu_y / kappa, max(-mu_y / kappa, X[off + ix.S_ZY, k]))
         mag = kappa * math.sqrt(zx * zx + zy * zy)
