@@ -244,8 +244,8 @@ N_STRUT_DIAG = 15
 # RK4's later stages only D_WOW; the step's first stage also what the step itself reads (the
 # contact flags, the pilot-caused threshold forces D_F_OLEO and D_F_TIRE, which the peaks keep too,
 # and the friction limits D_MU_X, D_MU_Y of the bristle projection); a step that records a row
-# every diagnostic, strut and global (issue 17: the others at every step cost the single
-# aircraft's step some 5 %).
+# every diagnostic, strut and global (issue 17, eighteenth round: the batch lane x0.94-0.97 and
+# the single step x0.975-0.99 against every diagnostic at every step).
 DIAG_NONE = 0
 DIAG_STEP = 1
 DIAG_ALL = 2
