@@ -89,10 +89,12 @@ def _block_sum(a, lo, n):
 def _pairwise_sum(a, lo, n):
     """``np.add.reduce(a[lo:lo + n])`` of a float64 array, with numpy's additions in numpy's
     order: its pairwise summation, a run longer than 128 the sum of its two halves (the first
-    a multiple of 8 long), each summed the same way. Written with a stack of its own, not as a
-    recursive function (numba's cache cannot load a recursive one)."""
+    a multiple of 8 long), each summed the same way, added to the reduction's start, its identity
+    0.0 (so that a sum of negative zeros is 0.0, as numpy's: hypothesis found a settled mean of
+    [-0.0, -0.0] whose sign differed). Written with a stack of its own, not as a recursive
+    function (numba's cache cannot load a recursive one)."""
     if n <= 128:
-        return _block_sum(a, lo, n)
+        return 0.0 + _block_sum(a, lo, n)
     # frames (start, length, next child to visit); values of the children summed so far
     f_lo = np.empty(64, dtype=np.int64)
     f_n = np.empty(64, dtype=np.int64)
@@ -124,7 +126,7 @@ def _pairwise_sum(a, lo, n):
             vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
             nv -= 1
             sp -= 1
-    return vals[0]
+    return 0.0 + vals[0]
 
 
 @njit(cache=True, nogil=True)

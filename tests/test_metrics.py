@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
@@ -274,6 +274,10 @@ def signals(draw):
 
 @settings(max_examples=300, deadline=None)
 @given(signals(), st.floats(0.0, 1.0), st.floats(0.0, 0.5))
+# found by hypothesis in a CI run: a signal of negative zeros, whose numpy mean is 0.0 (numpy's sum
+# starts from its identity 0.0), where the compiled sum gave -0.0
+@example(sig=(np.array([0.01310227, 0.01922822]), np.array([-0.0, -0.0])), settle_fraction=0.0, band=0.0)
+@example(sig=(np.linspace(0.0, 1.0, 300), np.full(300, -0.0)), settle_fraction=1.0, band=0.0)
 def test_compiled_metrics_are_the_numpy_expressions_to_the_bit(sig, settle_fraction, band):
     from sim_core.metrics import overshoot, settled_mean, zero_crossings
     t, x = sig

@@ -251,14 +251,20 @@ def test_a_dead_sim_thread_is_replaced(tmp_path):
 def test_a_command_flood_is_bounded_and_the_sim_keeps_time(tmp_path):
     """20,000 slider commands at once: the queue keeps at most MAX_QUEUED, the rest are dropped
     and logged as an event; the sim goes on in step with the wall clock."""
-    from station.simthread import MAX_QUEUED, SimThread
+    from station.simthread import MAX_PER_TICK, MAX_QUEUED, SimThread
     th = SimThread(load_scenario(SCENARIOS / "rest.toml"), tmp_path)
     th.start()
     try:
         assert wait_for(lambda: th.frame is not None and th.frame.status == "running")
+        w0 = th.stats.wakeups
         for i in range(20000):
             th.submit(SetControls.of(throttle=(i % 100) / 100.0))
-        assert th.dropped >= 20000 - MAX_QUEUED - 2000   # the sim thread drains while we flood
+        # the sim thread drains while we flood, at most MAX_PER_TICK a wake-up (more wake-ups on
+        # a slower machine: a fixed allowance of 2000 failed a loaded CI run, which drained 2138);
+        # what it had not applied waits in the queue, at most MAX_QUEUED, and the rest is dropped
+        # (+2: a wake-up under way at each end of the flood)
+        wakeups = th.stats.wakeups - w0 + 2
+        assert th.dropped >= 20000 - MAX_QUEUED - MAX_PER_TICK * wakeups, (th.dropped, wakeups)
         # right after the flood the sim is in step with the wall clock again (before the bound,
         # a flood like this one froze it: 14.8 s simulated in 45 s)
         t_sim0, t_wall0 = th.frame.snap.t_s, time.perf_counter()
