@@ -95,37 +95,31 @@ def _points(XS, B, P, pmax, n, every_point):
     return acc
 
 
-@njit(**_P)
-def _deriv(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
+@njit(inline="always", **_P)
+def _deriv_loop(XS, B, S, P, U, pmax, dX, dS, dG, flags, n, diag):
+    """``diag`` a constant, as in ``kernel._run_lane`` (its branches pruned)."""
     acc = 0.0
     for it in range(n):
         eval_lane_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
                      U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
-                     flags.ctypes.data, S.shape[0], P.shape[0], DIAG_ALL)
+                     flags.ctypes.data, S.shape[0], P.shape[0], diag)
         acc += dX[ix.U, 0] + dX[ix.R, 0]
     return acc
+
+
+@njit(**_P)
+def _deriv(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
+    return _deriv_loop(XS, B, S, P, U, pmax, dX, dS, dG, flags, n, DIAG_ALL)
 
 
 @njit(**_P)
 def _deriv_step(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
-    acc = 0.0
-    for it in range(n):
-        eval_lane_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
-                     U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
-                     flags.ctypes.data, S.shape[0], P.shape[0], DIAG_STEP)
-        acc += dX[ix.U, 0] + dX[ix.R, 0]
-    return acc
+    return _deriv_loop(XS, B, S, P, U, pmax, dX, dS, dG, flags, n, DIAG_STEP)
 
 
 @njit(**_P)
 def _deriv_stage(XS, B, S, P, U, pmax, dX, dS, dG, flags, n):
-    acc = 0.0
-    for it in range(n):
-        eval_lane_at(XS[it & (NSTATE - 1)].ctypes.data, 1.0, B.ctypes.data, S.ctypes.data, P.ctypes.data,
-                     U.ctypes.data, pmax.ctypes.data, dX.ctypes.data, dS.ctypes.data, dG.ctypes.data,
-                     flags.ctypes.data, S.shape[0], P.shape[0], DIAG_NONE)
-        acc += dX[ix.U, 0] + dX[ix.R, 0]
-    return acc
+    return _deriv_loop(XS, B, S, P, U, pmax, dX, dS, dG, flags, n, DIAG_NONE)
 
 
 def profile(sim, n: int = 20000, repeats: int = 7) -> tuple[dict[str, float], float]:

@@ -44,3 +44,31 @@ def wait_for(pred, timeout=10.0, step=0.05) -> bool:
             return True
         time.sleep(step)
     return False
+
+
+class StandInWidget:
+    """A GUI handle for the redraw-race tests: it takes a moment to appear (as a message to the
+    browser does: the window of a race), is listed in ``live`` while on the screen, and notes in
+    ``problems`` a second ``remove``. Usable as a folder (``with``) and a slider (``on_update``)."""
+
+    def __init__(self, live: list, problems: list, *args, **kwargs):
+        self.live, self.problems = live, problems
+        self.removed = False
+        time.sleep(0.002)
+        live.append(self)
+
+    def remove(self):
+        if self.removed:
+            self.problems.append("removed twice")
+        self.removed = True
+        if self in self.live:
+            self.live.remove(self)
+
+    def on_update(self, fn):
+        return fn
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False

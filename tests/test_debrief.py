@@ -18,7 +18,7 @@ from sim_core.telemetry import read_csv
 from station.debrief import DebriefRun, DebriefView, Releases, list_runs, runs_md
 
 from conftest import SCENARIOS
-from support import free_port
+from support import StandInWidget, free_port
 
 RUN = "20261216-120000-runway"
 
@@ -188,22 +188,6 @@ def test_two_opens_at_once_leave_one_timeline_on_the_screen(tmp_path):
     problems: list[str] = []
     live: list[object] = []
 
-    class Slider:
-        def __init__(self, *a, **k):
-            self.removed = False
-            time.sleep(0.002)   # the slider's message on its way: the window of the race
-            live.append(self)
-
-        def on_update(self, fn):
-            return fn
-
-        def remove(self):
-            if self.removed:
-                problems.append("removed twice")
-            self.removed = True
-            if self in live:
-                live.remove(self)
-
     run = SimpleNamespace(start=0.0, end=10.0, record_dt=0.01, marks=lambda: ())
     barrier = threading.Barrier(2)
 
@@ -217,7 +201,8 @@ def test_two_opens_at_once_leave_one_timeline_on_the_screen(tmp_path):
             barrier.abort()
 
     try:
-        with mock.patch.object(view.server.gui, "add_slider", side_effect=Slider):
+        with mock.patch.object(view.server.gui, "add_slider",
+                               side_effect=lambda *a, **k: StandInWidget(live, problems)):
             threads = [threading.Thread(target=swap) for _ in range(2)]
             for t in threads:
                 t.start()

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, SCENARIOS
-from support import start_station, wait_for
+from support import StandInWidget, start_station, wait_for
 from sim_core.commands import InjectFailure, Restart, SetControls, Stop
 from sim_core.config import ConfigError
 from sim_core.scenario import load_scenario
@@ -196,27 +196,8 @@ def test_instructor_redraws_at_once_leave_one_step_on_the_screen(station):
     problems: list[str] = []
     live: list[object] = []
 
-    class Folder:
-        def __init__(self):
-            self.removed = False
-            time.sleep(0.002)   # the folder's message on its way: the window of the race
-            live.append(self)
-
-        def remove(self):
-            if self.removed:
-                problems.append("removed twice")
-            self.removed = True
-            if self in live:
-                live.remove(self)
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            return False
-
     gui = mock.MagicMock()
-    gui.add_folder.side_effect = lambda *a, **k: Folder()
+    gui.add_folder.side_effect = lambda *a, **k: StandInWidget(live, problems)
     entry = {"client": mock.MagicMock(gui=gui), "setup": None, "setup_md": mock.MagicMock(),
              "holder": contextlib.nullcontext()}
     barrier = threading.Barrier(2)
