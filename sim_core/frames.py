@@ -29,7 +29,9 @@ from .physics.rotations import dcm, quat_from_euler
 from .runway import HYDROPLANING_RATIO
 from .snapshot import Snapshot, StrutView, hydroplaning, wheel_locked, wheel_x_m
 
-STATUSES = ("idle", "running", "frozen", "stopped", "error")
+# "starting": a run is built and the physics is being loaded (compiled, the first time after an
+# install); the run starts by itself
+STATUSES = ("idle", "starting", "running", "frozen", "stopped", "error")
 # event types the trainee's view may see (a pilot perceives touchdowns, not the set-up)
 TRAINEE_EVENTS = ("touchdown", "liftoff", "structure_contact", "command", "error", "excursion", "handover")
 

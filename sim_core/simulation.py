@@ -141,6 +141,16 @@ class Simulation:
         diagnostics(self.x, self.t, self.B, self.S, self.P, self.U, dx, dS, dG, flags)
         return dx, dS, dG, flags
 
+    def load_kernel(self) -> float:
+        """Load the stepping kernel now, if ``advance`` has not yet (the station calls this before
+        its clock starts: on a fresh install the compilation takes a minute or two, which must
+        not fall in the paced run). Returns the seconds it took (0 if already loaded)."""
+        if self._step_kernel_loaded:
+            return 0.0
+        t0 = time.perf_counter()
+        self._load_step_kernel()
+        return time.perf_counter() - t0
+
     def _load_step_kernel(self) -> None:
         """Compile the stepping kernel (or load it from numba's cache) before ``advance`` starts
         its clock, with the argument types it passes, so that ``physics_wall_s`` and the

@@ -59,7 +59,15 @@ class PacingStats:
     lag_s: float = 0.0          # wall-clock time the sim is behind right now
 
 
+# measured on the 2-core development machine with an empty cache: 46 s to build the first run
+# (its derivative and diagnostics), 120 s to load the stepping kernel
+PREPARING_MESSAGE = ("Preparing the physics: the first start after an install or an update compiles it "
+                     "(a few minutes, once). The run starts by itself when it is ready.")
+
+
 class SimThread(threading.Thread):
+    _kernel_ready = False    # the stepping kernel has been loaded in this process (_prepare)
+
     def __init__(self, scenario: Scenario, record_dir: str | Path = "runs", *, fast: bool = False,
                  wake_s: float = 0.002, max_catchup_s: float = MAX_CATCHUP_S, frame_hz: float = 60.0,
                  on_message: Callable[[str, str, str], None] | None = None, bus: FrameBus | None = None,
@@ -138,6 +146,9 @@ class SimThread(threading.Thread):
     def start_run(self, scenario: Scenario | None = None) -> None:
         """Close the current run and start a new one (sim thread, or before ``start()``)."""
         self._close_run()
+        first = not SimThread._kernel_ready
+        if first:   # building the run compiles its first kernels too: say so before
+            self._announce_preparing()
         scen = scenario or self.scenario
         stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
         run_id = f"{stamp}-{scen.condition}"
@@ -145,7 +156,13 @@ class SimThread(threading.Thread):
         while (self.record_dir / run_id).exists():
             n += 1
             run_id = f"{stamp}-{scen.condition}-{n}"
-        run = RecordedRun(scen, self.record_dir / run_id, on_rows=self._rows.append)
+        try:
+            run = RecordedRun(scen, self.record_dir / run_id, on_rows=self._rows.append)
+        except BaseException:
+            if first:   # no run: not "starting" any more (the caller reports the error)
+                self._status = "stopped"
+                self._message = ""
+            raise
         run.rec.on_error = self._recording_failed
         self.scenario = scen
         self._run = run
@@ -157,11 +174,13 @@ class SimThread(threading.Thread):
                              thresholds=MappingProxyType(to_dict(th)),
                              runway_elevation_m=scen.environment.runway_elevation_m,
                              record_dir=str(self.record_dir))
-        self._status = "running"
-        self._message = ""
         self._events_sent = 0
         self._rows.clear()
         self._new_run = True
+        if not self._prepare(run):
+            return
+        self._status = "running"
+        self._message = ""
         if self.until_s is not None:
             self.until_step = run.sim.step + int(round(self.until_s / scen.dt_s))
         self._resync()
@@ -170,6 +189,30 @@ class SimThread(threading.Thread):
         self._pacing_wall0 = time.perf_counter()
         self._pacing_next = 0.0
         log.info("run %s started (%s) in %s", run_id, scen.condition, self.record_dir)
+        self._publish()
+
+    def _prepare(self, run: RecordedRun) -> bool:
+        """Load the stepping kernel before the run's clock starts. The first time in a process it
+        may compile (minutes after an install or a change of the physics; every page has
+        been told, ``_announce_preparing``): the time is not charged to the run as a slip.
+        False if it failed (the run is closed and every page shows the error)."""
+        try:
+            took = run.sim.load_kernel()
+        except Exception:
+            self._fail("loading the physics failed: " + traceback.format_exc(limit=4))
+            return False
+        if not SimThread._kernel_ready:
+            SimThread._kernel_ready = True
+            log.info("physics ready (%.1f s to load the stepping kernel)", took)
+        return True
+
+    def _announce_preparing(self) -> None:
+        """Status ``starting`` with ``PREPARING_MESSAGE`` on every page, before the first run of
+        the process is built (its kernels may compile), and no run shown meanwhile."""
+        self._run = None
+        self._info = None
+        self._status = "starting"
+        self._message = PREPARING_MESSAGE
         self._publish()
 
     def _recording_failed(self, error: str) -> None:

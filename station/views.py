@@ -61,7 +61,7 @@ def gear_summary(frame: Frame) -> str:
 
 def status_word(frame: Frame) -> str:
     return {"running": "running", "frozen": "FROZEN", "stopped": "stopped", "idle": "idle",
-            "error": "ERROR"}.get(frame.status, frame.status)
+            "starting": "starting", "error": "ERROR"}.get(frame.status, frame.status)
 
 
 def autopilot_text(frame: Frame) -> str:

@@ -27,10 +27,11 @@ def start_station(scenario, record_dir, **kw):
     st = Station(scenario, "127.0.0.1", free_port(), free_port(), record_dir, **kw)
     st.start()
     # a sim thread opens its first run once it is running (on a loaded machine, seconds after
-    # start(); minutes if the kernel is compiled first, as on a fresh install); the tests read
-    # that run's files, so wait for it (or for the thread's error)
+    # start(); minutes if the kernel is compiled first, as on a fresh install, while its status
+    # is "starting"); the tests read that run's files, so wait for it (or for the thread's error)
     threads = [s.sim for s in st.classroom.seats] if st.classroom is not None else [st.sim]
-    if not wait_for(lambda: all(th.run_dirs or th._status == "error" for th in threads), timeout=600.0):
+    if not wait_for(lambda: all((th.run_dirs and th._status != "starting") or th._status == "error"
+                                for th in threads), timeout=600.0):
         st.shutdown()
         raise AssertionError("a sim thread did not open its first run within 600 s")
     return st

@@ -311,3 +311,83 @@ def test_a_host_stall_is_caught_up_to_one_second_and_dropped_beyond(tmp_path, st
         assert bool(slip_events) == (stall_s > MAX_CATCHUP_S)
     finally:
         th.stop_thread()
+
+
+def _slow_first_kernel_load(monkeypatch, delay_s, fail=False):
+    """Make the next stepping-kernel load in this process take ``delay_s`` (as a compilation after
+    an install does, a minute or two), or raise after it; later loads are the real ones."""
+    from sim_core.simulation import Simulation
+    from station.simthread import SimThread
+    monkeypatch.setattr(SimThread, "_kernel_ready", False)
+    real, calls = Simulation._load_step_kernel, []
+
+    def slow(self):
+        calls.append(time.perf_counter())
+        if len(calls) == 1:
+            time.sleep(delay_s)
+            if fail:
+                raise RuntimeError("compiler exploded")
+        real(self)
+    monkeypatch.setattr(Simulation, "_load_step_kernel", slow)
+    return calls
+
+
+def test_the_first_kernel_load_is_announced_and_not_charged_as_a_slip(tmp_path, monkeypatch):
+    """A first start that has to compile the physics (here a load held up 2.5 s, more than the
+    1 s catch-up) shows "starting" with a notice on every page (and no run until it is built),
+    and the run's clock starts when
+    the physics is ready: no slip, no slip event, the sim time that of the wall clock since then.
+    A restart does not announce it again."""
+    from station.simthread import MAX_CATCHUP_S, PREPARING_MESSAGE, SimThread
+    delay = 2.5
+    assert delay > MAX_CATCHUP_S
+    calls = _slow_first_kernel_load(monkeypatch, delay)
+    th = SimThread(load_scenario(SCENARIOS / "rest.toml"), tmp_path)
+    seen = []
+    publish = th.bus.publish
+
+    def recording(f):
+        seen.append((f.status, f.message))
+        publish(f)
+    th.bus.publish = recording
+    th.start()
+    try:
+        assert wait_for(lambda: th.frame is not None and th.frame.status == "starting", 10.0)
+        assert th.frame.message == PREPARING_MESSAGE and th.frame.run is None and th.frame.snap is None
+        assert wait_for(lambda: th.frame.status == "running", 30.0)
+        ready = time.perf_counter()
+        assert th.frame.message == ""
+        time.sleep(1.0)
+        snap = th.frame.snap
+        wall = time.perf_counter() - ready
+        assert th.stats.slips == 0 and th.stats.slipped_s == 0.0
+        assert wall - 0.4 < snap.t_s <= wall + 0.05, (snap.t_s, wall)   # not 1 s ahead (a catch-up)
+        assert len(calls) == 1
+        th.submit(Restart())
+        assert wait_for(lambda: th.frame.status == "running" and th.frame.snap.step < snap.step, 10.0)
+        assert wait_for(lambda: th.frame.snap.step > 200, 10.0)
+        th._exit.set()
+        th.join(10.0)
+        events = (th.run_dirs[0] / "events.jsonl").read_text()
+        assert '"slip"' not in events
+        assert [s for s, _m in seen].count("starting") == 1
+        assert len(th.run_dirs) == 2
+    finally:
+        th.stop_thread()
+
+
+def test_a_kernel_load_that_fails_reaches_the_pages_and_start_recovers(tmp_path, monkeypatch):
+    _slow_first_kernel_load(monkeypatch, 0.2, fail=True)
+    from station.simthread import SimThread
+    th = SimThread(load_scenario(SCENARIOS / "rest.toml"), tmp_path)
+    th.start()
+    try:
+        assert wait_for(lambda: th.frame is not None and th.frame.status == "error", 10.0)
+        assert "compiler exploded" in th.frame.message and "Start" in th.frame.message
+        assert th.is_alive()
+        th.submit(Restart())
+        assert wait_for(lambda: th.frame.status == "running", 10.0)
+        step = th.frame.snap.step
+        assert wait_for(lambda: th.frame.snap.step > step + 100, 10.0)
+    finally:
+        th.stop_thread()
