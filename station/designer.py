@@ -453,9 +453,16 @@ class DesignerView:
         vary = [f"initial.sink_rate_mps=normal({mean:g},{max(sd, 1e-6):g})",
                 f"initial.forward_speed_mps=normal({fwd:g},{max(float(self.gui_mc_fwd_sd.value), 1e-6):g})"]
         n = int(self.gui_mc_n.value)
-        self.study = start_study(out / "scenario.toml", n, vary, int(self.gui_mc_seed.value), out / "results",
-                                 engine="serial" if n <= 50 else "dask")
-        self.gui_mc_run.disabled = True
+        self.gui_mc_run.disabled = True   # (the study's engine takes seconds to start: say so first)
+        self.gui_mc_status.content = (f"starting a study of {n} landings"
+                                      + (" (its Dask workers take a few seconds)..." if n > 50 else "..."))
+        try:
+            self.study = start_study(out / "scenario.toml", n, vary, int(self.gui_mc_seed.value), out / "results",
+                                     engine="serial" if n <= 50 else "dask")
+        except BaseException as exc:
+            self.gui_mc_run.disabled = False
+            self.gui_mc_status.content = f"**The study did not start:** {str(exc)[:300]}"
+            raise
         self.gui_mc_cancel.disabled = False
         self.gui_mc_status.content = f"study of {n} landings started: `{out}`"
         threading.Thread(target=self._watch_study, args=(self.study,), daemon=True, name="designer-study").start()

@@ -82,6 +82,37 @@ def test_designer_study_runs_and_shows_the_probabilities(tmp_path):
         srv.stop()
 
 
+
+def test_a_study_that_cannot_start_says_so_and_gives_the_button_back(tmp_path, monkeypatch):
+    """The study's engine fails to start (a Dask cluster that cannot be had, say): the Run button
+    comes back, the status line says why, and no study is left half-started. While the engine
+    starts (seconds for Dask) the button is off and the status says what is going on."""
+    import viser
+    from support import free_port
+    from sim_core import montecarlo
+    from sim_core.scenario import load_scenario
+    from station.designer import DesignerView
+    from conftest import SCENARIOS
+    srv = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        view = DesignerView(srv, load_scenario(SCENARIOS / "rest.toml"), tmp_path / "studies")
+        view.gui_mc_n.value = 200
+        seen = []
+
+        def no_cluster(*a, **k):
+            seen.append((view.gui_mc_run.disabled, view.gui_mc_status.content))
+            raise OSError("no ports left for the scheduler")
+        monkeypatch.setattr(montecarlo, "start_study", no_cluster)
+        with pytest.raises(OSError):
+            view._start_study()
+        assert seen == [(True, "starting a study of 200 landings (its Dask workers take a few seconds)...")]
+        assert not view.gui_mc_run.disabled
+        assert "did not start" in view.gui_mc_status.content and "no ports left" in view.gui_mc_status.content
+        assert view.study is None
+    finally:
+        srv.stop()
+
+
 def test_designer_drop_test_shows_the_metrics_and_the_load_stroke_curve(tmp_path):
     """The designer's certification drop of the oleo-pneumatic bizjet: the table has the
     efficiency of this aircraft and of the linear model beside it, and the curve is drawn."""
