@@ -104,13 +104,22 @@ def batch_vs_single(n_aircraft: int, n_steps: int, repeats: int) -> dict:
     single()
     rows = []
     for _ in range(repeats):
+        # the single aircraft's 20,000 steps take some 30 ms against the batches' 2 s: it is run
+        # three times before the batches and three after, and its median taken, so that one
+        # slow moment of the shared machine does not make the pair's ratio (with one single run
+        # a pair, two runs of 3 pairs gave single steps of 1.22 and 2.12 us in one hour)
+        singles = [single() for _ in range(3)]
         bw, bc = batch()
-        sw, sc = single()
         _w1, bc1 = batch(1)
+        singles += [single() for _ in range(3)]
+        sw = statistics.median(w for w, _c in singles)
+        sc = statistics.median(c for _w, c in singles)
         rows.append({"batch_wall_us": bw, "batch_cpu_us": bc, "single_wall_us": sw, "single_cpu_us": sc,
                      "ratio_cpu": bc / sc, "ratio_wall_per_core": bw * (os.cpu_count() or 1) / sw,
                      "batch1_cpu_us": bc1, "ratio_cpu_1": bc1 / sc})
-    return {key: statistics.median(r[key] for r in rows) for key in rows[0]} | {"n": repeats}
+    return ({key: statistics.median(r[key] for r in rows) for key in rows[0]}
+            | {"n": repeats, "ratio_cpu_min": min(r["ratio_cpu"] for r in rows),
+               "ratio_cpu_max": max(r["ratio_cpu"] for r in rows)})
 
 
 THREE_FAILURES = [
@@ -157,7 +166,7 @@ def main(argv=None) -> int:
             else:
                 js.append(js_info["rt_factor_median"])
                 pair.append(ours[-1] / js[-1])
-    batch = batch_vs_single(1000, 2000, max(3, args.repeats // 2))
+    batch = batch_vs_single(1000, 2000, max(3, args.repeats))
     med = statistics.median(ours)
     medf = statistics.median(failed)
     print("landing-gear station physics benchmark (median of runs; 2 shared cores)")
@@ -183,7 +192,8 @@ def main(argv=None) -> int:
           f"{'OK' if batch['batch_wall_us'] <= 2.0 else 'ABOVE TARGET'}; "
           f"{batch['batch_cpu_us']:.3f} us CPU per aircraft-step")
     print(f"    single aircraft {batch['single_wall_us']:.3f} us wall, {batch['single_cpu_us']:.3f} us CPU per step")
-    print(f"    per aircraft-step per core / single step: {batch['ratio_cpu']:.2f} (CPU), "
+    print(f"    per aircraft-step per core / single step: {batch['ratio_cpu']:.2f} (CPU; pairs "
+          f"{batch['ratio_cpu_min']:.2f}-{batch['ratio_cpu_max']:.2f}), "
           f"{batch['ratio_wall_per_core']:.2f} (wall x cores)   (target <= 0.5)   "
           f"{'OK' if batch['ratio_cpu'] <= 0.5 else 'ABOVE TARGET'}")
     print(f"    the same batch on one core: {batch['batch1_cpu_us']:.3f} us CPU per aircraft-step, "
