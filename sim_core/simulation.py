@@ -143,8 +143,8 @@ class Simulation:
 
     def load_kernel(self) -> float:
         """Load the stepping kernel now, if ``advance`` has not yet (the station calls this before
-        its clock starts: on a fresh install the compilation takes a minute or two, which must
-        not fall in the paced run). Returns the seconds it took (0 if already loaded)."""
+        its clock starts: on a fresh install the compilation takes minutes, 120 s on the
+        2-core development machine, which must not fall in the paced run). Returns the seconds it took (0 if already loaded)."""
         if self._step_kernel_loaded:
             return 0.0
         t0 = time.perf_counter()
