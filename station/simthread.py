@@ -177,12 +177,12 @@ class SimThread(threading.Thread):
         self._events_sent = 0
         self._rows.clear()
         self._new_run = True
+        if self.until_s is not None:   # before the load: a failed one then ends a headless thread
+            self.until_step = run.sim.step + int(round(self.until_s / scen.dt_s))
         if not self._prepare(run):
             return
         self._status = "running"
         self._message = ""
-        if self.until_s is not None:
-            self.until_step = run.sim.step + int(round(self.until_s / scen.dt_s))
         self._resync()
         self._pacing = (self.record_dir / run_id / "pacing.csv").open("w")
         self._pacing.write("t_s,wall_s,lag_s,slips\n")

@@ -315,7 +315,7 @@ def test_a_host_stall_is_caught_up_to_one_second_and_dropped_beyond(tmp_path, st
 
 def _slow_first_kernel_load(monkeypatch, delay_s, fail=False):
     """Make the next stepping-kernel load in this process take ``delay_s`` (as a compilation after
-    an install does, a minute or two), or raise after it; later loads are the real ones."""
+    an install does, minutes), or raise after it; later loads are the real ones."""
     from sim_core.simulation import Simulation
     from station.simthread import SimThread
     monkeypatch.setattr(SimThread, "_kernel_ready", False)
@@ -389,5 +389,21 @@ def test_a_kernel_load_that_fails_reaches_the_pages_and_start_recovers(tmp_path,
         assert wait_for(lambda: th.frame.status == "running", 10.0)
         step = th.frame.snap.step
         assert wait_for(lambda: th.frame.snap.step > step + 100, 10.0)
+    finally:
+        th.stop_thread()
+
+
+def test_a_headless_run_whose_kernel_load_fails_ends(tmp_path, monkeypatch):
+    """Headless (``--duration``): a first load that fails ends the thread, with the error kept,
+    instead of leaving it waiting for a run that never comes."""
+    _slow_first_kernel_load(monkeypatch, 0.1, fail=True)
+    from station.simthread import SimThread
+    th = SimThread(load_scenario(SCENARIOS / "rest.toml"), tmp_path)
+    th.until_s = 1.0
+    th.start()
+    try:
+        th.join(15.0)
+        assert not th.is_alive()
+        assert any("compiler exploded" in e for e in th.errors)
     finally:
         th.stop_thread()
