@@ -15,7 +15,10 @@ recording as the runner does); measured pair by pair, interleaved.
 The metrics-only sweep is also run with its kernel on one core (``numba.set_num_threads(1)``)
 in each repeat: the kernel's time on one core over its time on all cores is printed, as a reading
 of how much of the second core the sweep had (the shared machine's second core is at times
-slower than the first, and the ratio above carries that).
+slower than the first, and the ratio above carries that). ``bench_cores.py`` tells the two
+causes of a low speed-up apart on the same work: the host's second core, or something the
+kernel's two threads share in this process (docs/speed.md, twentieth round: two threads took
+what two processes took, 0.99-1.02 of it).
 
 Every item that writes files (the full sweep, the single run, the CLI run) is followed, outside
 its timing, by ``os.sync()``: the file system's work on what it wrote and deleted otherwise goes on
