@@ -4,10 +4,11 @@
 core takes its own blocks and the call ends when the last core is done. On this shared machine
 one core is at times half again slower than the other for seconds on end (docs/speed.md,
 sixteenth round: two one-thread processes side by side, one on each core, took 1.0-1.2 s and
-1.55-1.6 s for the same work), and a plan made in advance waits for it. Here the same blocks are advanced
-``SLICE_STEPS`` steps at a time by ``n_threads`` Python threads, each taking the free block with
-the most steps left whenever it is done with one: a fast core takes more slices, and the cores
-finish within a slice of each other. The kernel's ``_batch_block`` runs each slice without the
+1.55-1.6 s for the same work), and a plan made in advance waits for it. Here the blocks (the
+widest the planner makes, ``slice_blocks``: the slices need no balance planned in advance) are
+advanced ``SLICE_STEPS`` steps at a time by ``n_threads`` Python threads, each taking the free
+block with the most steps left whenever it is done with one: a fast core takes more slices, and
+the cores finish within a slice of each other. The kernel's ``_batch_block`` runs each slice without the
 GIL.
 
 A block's aircraft go on from slice to slice through their own rows of the arrays (state,
@@ -18,8 +19,8 @@ the results are those of ``run_batch``, bit for bit, whatever the slices and whi
 takes them (``tests/test_batch_stops.py``). An aircraft that stops (a threshold, a contact change
 with no room in its event buffer, a non-finite state) takes no further slice.
 
-Where the plan runs some aircraft one by one (a small batch), or there is one thread, this is
-``run_batch`` itself.
+Where no plan puts every aircraft in two or more blocks (a small batch), or there is one thread,
+this is ``run_batch`` itself.
 """
 from __future__ import annotations
 
@@ -44,6 +45,24 @@ def batch_kernel_loaded() -> bool:
     return bool(run_batch.signatures or _batch_block.signatures)
 
 
+def slice_blocks(steps, n_threads, lane_cost):
+    """The blocks ``run_batch_sliced`` shares out, for aircraft with ``steps`` to take (all > 0):
+    ``(n_blocks, first)`` as ``kernel.plan_batch`` gives them (block b the aircraft
+    ``first[b]:first[b + 1]``), or None where the batch is better left to ``run_batch``.
+
+    The plan for one core first: its blocks are the widest (100 aircraft in blocks of 32, 32, 32
+    and 4), and a lane of a wide block costs less than one of a narrow block, while the plan for
+    two cores balances them in advance (28, 24, 24 and 24), which the slices do as they go anyway
+    (docs/speed.md, twentieth round: the 100-variant sweep's kernel x0.97 of its time). Where
+    that plan is not two or more blocks and nothing else (a batch that fits in one block, or
+    some aircraft alone), the plan for ``n_threads`` cores, if it is; else None."""
+    for cores in (1, n_threads):
+        n_blocks, first, _order, _start = plan_batch(steps, cores, lane_cost)
+        if n_blocks >= 2 and first[n_blocks] == steps.shape[0]:   # blocks only, no aircraft alone
+            return n_blocks, first
+    return None
+
+
 def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
                      ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads, slice_steps=SLICE_STEPS):
     """``kernel.run_batch`` (the same arguments and results), its blocks advanced ``slice_steps``
@@ -53,15 +72,13 @@ def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, r
     if slice_steps < 1:
         raise ValueError(f"slice_steps must be at least 1, not {slice_steps}")
     todo = np.flatnonzero(n_steps > 0)
-    sliced = n_threads >= 2 and todo.size > 0
-    if sliced:
-        n_blocks, first, _order, _start = plan_batch(n_steps[todo], n_threads, lane_cost)
-        sliced = n_blocks >= 2 and first[n_blocks] == todo.size   # blocks only, no aircraft alone
-    if not sliced:   # run_batch's own sharing: one core's share per iteration (kernel.plan_batch)
+    plan = slice_blocks(n_steps[todo], n_threads, lane_cost) if n_threads >= 2 and todo.size > 0 else None
+    if plan is None:   # run_batch's own sharing: one core's share per iteration (kernel.plan_batch)
         with parallel_chunksize(1):
             run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
                       ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads)
         return
+    n_blocks, first = plan
     out[:, 0] = 0   # as run_batch leaves an aircraft with no steps to take; the others add up below
     out[:, 1] = ix.STOP_DONE
     out[:, 2] = n_rec0

@@ -152,6 +152,45 @@ def test_blocks_in_slices_end_as_the_aircraft_do_alone(monkeypatch, n_threads, s
     assert np.array_equal(b["n_rec0"], n_rec0)
 
 
+def test_the_slices_take_the_widest_blocks_and_end_the_aircraft_as_alone(monkeypatch):
+    """100 aircraft (the 24 four times over, and four more) go in the one-core plan's full blocks
+    of 32, 32, 32 and 4, whose lanes cost less than the two-core plan's 28, 24, 24 and 24
+    (``sliced.slice_blocks``), and each aircraft still ends as it does alone."""
+    monkeypatch.setattr(sliced, "run_batch", _no_fallback)
+    real = sliced._batch_block
+    calls = []
+
+    def counting(*args):
+        calls.append(args[14].copy())   # ``which``: the block's aircraft with steps left
+        real(*args)
+
+    monkeypatch.setattr(sliced, "_batch_block", counting)
+    dt, aircraft = _aircraft()
+    aircraft = (aircraft * 5)[:100]
+    b = _batch(aircraft)
+    _call(sliced.run_batch_sliced, dt, b, kernel.BLOCK_LANE_COST, 2, slice_steps=150)
+    # every slice within one of the blocks 0-31, 32-63, 64-95 and 96-99 (the two-core plan's
+    # 28-51 and 76-99 straddle them), each block's first slice all of it
+    assert all(w.min() // 32 == w.max() // 32 for w in calls)
+    firsts = {}
+    for w in calls:
+        firsts.setdefault(int(w.min()) // 32, w)
+    assert {k: v.tolist() for k, v in firsts.items()} == {
+        b: list(range(32 * b, min(32 * b + 32, 100))) for b in range(4)}
+    _check_as_alone(dt, aircraft, b)
+
+
+def test_slice_blocks_falls_back_to_the_cores_plan_then_to_none():
+    """One block for one core is no block to share: the plan for the threads' cores (two blocks of
+    12 for 24 aircraft); six aircraft the plans run alone: None (``run_batch``'s own sharing)."""
+    cost = kernel.BLOCK_LANE_COST
+    n_blocks, first = sliced.slice_blocks(np.full(24, 600, dtype=np.int64), 2, cost)
+    assert n_blocks == 2 and first[:3].tolist() == [0, 12, 24]
+    assert sliced.slice_blocks(np.full(6, 600, dtype=np.int64), 2, cost) is None
+    n_blocks, first = sliced.slice_blocks(np.full(100, 5000, dtype=np.int64), 2, cost)
+    assert first[:n_blocks + 1].tolist() == [0, 32, 64, 96, 100]
+
+
 def test_blocks_in_slices_keep_the_events_run_batch_keeps(monkeypatch):
     """With room for a few contact events each (some aircraft fill it and stop at the next one),
     the sliced blocks keep the same events, steps, states and rows as ``run_batch``, bit for bit."""
