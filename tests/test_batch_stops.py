@@ -176,7 +176,7 @@ def test_the_slices_take_the_widest_blocks_and_end_the_aircraft_as_alone(monkeyp
     for w in calls:
         firsts.setdefault(int(w.min()) // 32, w)
     assert {k: v.tolist() for k, v in firsts.items()} == {
-        b: list(range(32 * b, min(32 * b + 32, 100))) for b in range(4)}
+        blk: list(range(32 * blk, min(32 * blk + 32, 100))) for blk in range(4)}
     _check_as_alone(dt, aircraft, b)
 
 
