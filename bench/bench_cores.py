@@ -6,9 +6,10 @@
 host giving the second vCPU to another tenant, and anything in the process that two threads
 share (the GIL between slices, cache lines written by both, the allocator). This separates them
 on the sweep's own work: the first launch of the 100-variant metrics-only drop-test sweep
-(``bench_sweep.py``'s), its blocks as ``kernel.plan_batch`` makes them for two cores, the two
-halves of the blocks advanced ``--steps`` steps by ``kernel._batch_block``, each half on its own
-copy of the arrays. Each repeat times, in turn:
+(``bench_sweep.py``'s), its blocks as ``kernel.plan_batch`` makes them for two cores (two
+balanced halves, 52 and 48 lanes for 100 variants; the sweep itself slices the one-core plan's
+wider blocks, ``sliced.slice_blocks``), the halves advanced ``--steps`` steps by
+``kernel._batch_block``, each on its own copy of the arrays. Each repeat times, in turn:
 
 - **alone**: one half in one thread, nothing else running;
 - **two threads**: both halves at once, one thread each, in this process;

@@ -82,7 +82,6 @@ def test_designer_study_runs_and_shows_the_probabilities(tmp_path):
         srv.stop()
 
 
-
 def test_a_study_that_cannot_start_says_so_and_gives_the_button_back(tmp_path, monkeypatch):
     """The study's engine fails to start (a Dask cluster that cannot be had, say): the Run button
     comes back, the status line says why, and no study is left half-started. While the engine
