@@ -575,16 +575,21 @@ def _centre_near(x, interval_s):
     return not room > margin
 
 
-@njit(cache=True, nogil=True, parallel=True)
+# The passes over a launch's rows below run on one core, between the kernel's launches. Shared
+# among the cores (numba's parallel=True, OpenMP here), they took a few ms less, but OpenMP's
+# idle worker then spins for a while on one core, which the next launch's two kernel threads
+# need: the 100-variant metrics-only sweep's kernel took x0.977 of its time with these on one
+# core, its whole wall time x0.989 (docs/speed.md, twenty-first round).
+@njit(cache=True, nogil=True)
 def _near_edge(rec, which, first, last, X, interval_s):
     """For each variant ``k = which[q]``: whether its centre, at any of its kernel record rows
     ``rec[k, first[q]:last[q]]`` (t, then the state) or at its state ``X[k]``, comes within
     ``NEAR_EDGE_M`` (plus the travel between rows ``interval_s`` apart) of a runway edge or end:
-    ahead of the threshold, past the far end or off a side. All variants in one pass, shared
-    among the cores; rows outside first..last are another launch's or not written, and are not
+    ahead of the threshold, past the far end or off a side. All variants in one pass (on one
+    core: see above); rows outside first..last are another launch's or not written, and are not
     looked at."""
     out = np.zeros(which.size, dtype=np.bool_)
-    for q in prange(which.size):
+    for q in range(which.size):
         k = which[q]
         near = _centre_near(X[k], interval_s)
         for r in range(first[q], last[q]):
@@ -595,10 +600,10 @@ def _near_edge(rec, which, first, last, X, interval_s):
     return out
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _scan_launch(rec, which, first, last, X, interval_s, bound, sources):
     """A metrics-only sweep's pass over one launch's rows, each variant ``k = which[q]``'s rows
-    ``rec[k, first[q]:last[q]]`` read once, the variants shared among the cores:
+    ``rec[k, first[q]:last[q]]`` read once (on one core, as ``_near_edge``):
 
     - ``near[q]``: ``_near_edge``'s answer (the rows, then the state ``X[k]``);
     - ``small[q]``: whether every value of those rows lies strictly between -``bound`` and
@@ -616,7 +621,7 @@ def _scan_launch(rec, which, first, last, X, interval_s, bound, sources):
     near = np.zeros(nq, dtype=np.bool_)
     small = np.ones(nq, dtype=np.bool_)
     cols = np.empty((nq, rec.shape[1], nm))
-    for q in prange(nq):
+    for q in range(nq):
         k = which[q]
         nr = _centre_near(X[k], interval_s)
         for r in range(first[q], last[q]):

@@ -491,7 +491,7 @@ def _near_edge_by_numpy(rec, which, first, last, X, interval_s):
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2 ** 32 - 1), st.sampled_from([0.01, 0.1]))
 def test_near_edge_flags_the_variants_the_rule_says(seed, interval_s):
-    """``sweep._near_edge`` (compiled, the variants shared among the cores) flags exactly the
+    """``sweep._near_edge`` (compiled) flags exactly the
     variants that the rule, written out with numpy, flags: centres spread over the runway and
     round its edges and ends, some moving fast, with NaNs and infinities among them, in the rows
     of the launch or outside them (which do not count)."""
