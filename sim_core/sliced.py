@@ -64,11 +64,20 @@ def slice_blocks(steps, n_threads, lane_cost):
 
 
 def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
-                     ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads, slice_steps=SLICE_STEPS):
+                     ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads, slice_steps=SLICE_STEPS,
+                     on_block_done=None):
     """``kernel.run_batch`` (the same arguments and results), its blocks advanced ``slice_steps``
     steps at a time by ``n_threads`` threads that each take the next free block (module
     docstring). ``step0``, ``n_steps`` and ``n_rec0`` are read, not changed, as by
-    ``run_batch``."""
+    ``run_batch``.
+
+    ``on_block_done(aircraft)``, if given, is called for every aircraft that had steps to take,
+    once each, when they are through this call (their states, rows, peaks, events and ``out``
+    rows final): for each block by the thread that advanced its last slice, while the other
+    threads go on with theirs (a sweep's pass over a block's rows then fills the time a core
+    would wait at the call's end); for all of them at once after ``run_batch``, where the blocks
+    are not sliced. It may run in several threads at once, each with aircraft of its own; what
+    it raises is raised here, once the threads have stopped."""
     if slice_steps < 1:
         raise ValueError(f"slice_steps must be at least 1, not {slice_steps}")
     todo = np.flatnonzero(n_steps > 0)
@@ -77,6 +86,8 @@ def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, r
         with parallel_chunksize(1):
             run_batch(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, rec, n_rec0, peaks, out,
                       ev_step, ev_flags, ev_x, n_ev, lane_cost, n_threads)
+        if on_block_done is not None and todo.size > 0:
+            on_block_done(todo)
         return
     n_blocks, first = plan
     out[:, 0] = 0   # as run_batch leaves an aircraft with no steps to take; the others add up below
@@ -133,10 +144,13 @@ def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, r
                 nrec[w] = sl_out[w, 2]
                 left[w] = np.where(sl_out[w, 1] == ix.STOP_DONE, left[w] - done, 0)   # a stop ends it
                 rest = left[blocks[b]]
+                through = int(rest.max()) == 0   # (read here: once free, another thread may take it)
                 with cond:
                     longest[b] = int(rest.max())
                     busy[b] = False
                     cond.notify_all()
+                if through and on_block_done is not None:   # the block's aircraft are through this call
+                    on_block_done(blocks[b])
             except BaseException as exc:   # handed to the caller; the other threads stop
                 with cond:
                     errors.append(exc)

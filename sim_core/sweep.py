@@ -66,6 +66,7 @@ per-step maxima of every strut (``max_force_N``, ``max_tire_force_N``).
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import shutil
@@ -518,7 +519,7 @@ class _VariantRecorder:
 
     def add_metric_rows(self, metric_cols: np.ndarray, last_row: np.ndarray, failed_mask: np.ndarray) -> None:
         """With no files written: ``add_rows`` of one kernel call's rows as only their metrics'
-        columns ``metric_cols`` (``_scan_launch``: the same values), for rows whose every
+        columns ``metric_cols`` (``_scan_rows``: the same values), for rows whose every
         value is below ``FINITE_TABLE_BOUND`` (so no telemetry row would be dropped as
         non-finite). ``last_row`` is the call's last record row (1 x width) and ``failed_mask``
         its failures; they are tabled only if asked for (``last_row``). The arrays are kept, not
@@ -601,56 +602,61 @@ def _near_edge(rec, which, first, last, X, interval_s):
 
 
 @njit(cache=True, nogil=True)
-def _scan_launch(rec, which, first, last, X, interval_s, bound, sources):
-    """A metrics-only sweep's pass over one launch's rows, each variant ``k = which[q]``'s rows
-    ``rec[k, first[q]:last[q]]`` read once (on one core, as ``_near_edge``):
+def _scan_rows(rec, which, first, last, X, interval_s, bound, sources, near, small, cols):
+    """A metrics-only sweep's pass over one launch's rows of the variants ``which`` (one core:
+    a kernel thread calls it for a block's variants as soon as they are through the launch,
+    ``sliced.run_batch_sliced``'s ``on_block_done``), each variant ``k = which[q]``'s rows
+    ``rec[k, first[q]:last[q]]`` read once, into that variant's own entries of the outputs:
 
-    - ``near[q]``: ``_near_edge``'s answer (the rows, then the state ``X[k]``);
-    - ``small[q]``: whether every value of those rows lies strictly between -``bound`` and
+    - ``near[k]``: ``_near_edge``'s answer (the rows, then the state ``X[k]``);
+    - ``small[k]``: whether every value of those rows lies strictly between -``bound`` and
       ``bound`` (a NaN does not);
-    - ``cols[q, first[q]:last[q]]``: the columns ``telemetry.table_columns`` gives for
+    - ``cols[k, first[q]:last[q]]``: the columns ``telemetry.table_columns`` gives for
       ``sources`` (``telemetry.column_sources``; no ``SRC_ALT``: the elevation is not passed),
       the same values (an Euler angle as ``rotations.euler_from_quat`` gives it, in degrees as
       ``np.degrees``); filled only for a variant whose rows are all small (rows outside
-      first..last, and a variant's rows after a value out of range, are left unset).
+      first..last, and a variant's rows after a value out of range, are left as they were).
 
     Rows outside first..last are another launch's or not written, and are not looked at."""
-    nq = which.size
     nc = rec.shape[2]
     nm = sources.shape[0]
-    near = np.zeros(nq, dtype=np.bool_)
-    small = np.ones(nq, dtype=np.bool_)
-    cols = np.empty((nq, rec.shape[1], nm))
-    for q in range(nq):
+    for q in range(which.size):
         k = which[q]
+        small[k] = True
         nr = _centre_near(X[k], interval_s)
         for r in range(first[q], last[q]):
             if not nr:
                 nr = _centre_near(rec[k, r, 1:], interval_s)
-            if small[q]:
+            if small[k]:
                 # a row's values without a branch each (the loop vectorises), the row then tested
                 bad = False
                 for c in range(nc):
                     v = rec[k, r, c]
                     bad |= not (v < bound and v > -bound)
                 if bad:
-                    small[q] = False
+                    small[k] = False
                 else:
                     for m in range(nm):
                         src = sources[m, 1]
                         kind = sources[m, 0]
                         if kind == telemetry.SRC_COPY:
-                            cols[q, r, m] = rec[k, r, src]
+                            cols[k, r, m] = rec[k, r, src]
                         elif kind == telemetry.SRC_NEG:
-                            cols[q, r, m] = -rec[k, r, src]
+                            cols[k, r, m] = -rec[k, r, src]
                         else:   # SRC_EULER (the caller passes no SRC_ALT)
                             angles = euler_from_quat(rec[k, r, src], rec[k, r, src + 1], rec[k, r, src + 2],
                                                      rec[k, r, src + 3])
-                            cols[q, r, m] = angles[sources[m, 2]] * (180.0 / math.pi)
+                            cols[k, r, m] = angles[sources[m, 2]] * (180.0 / math.pi)
             elif nr:
                 break
-        near[q] = nr
-    return near, small, cols
+        near[k] = nr
+
+
+def _scan_block(rec, n_rec0, out, X, interval_s, sources, near, small, cols, which) -> None:
+    """``_scan_rows`` of the variants ``which`` after a launch (``n_rec0`` their rows before it,
+    ``out[:, 2]`` after): ``run_batch_sliced``'s ``on_block_done`` in a metrics-only sweep."""
+    _scan_rows(rec, which, n_rec0[which], out[which, 2], X, interval_s, telemetry.FINITE_TABLE_BOUND, sources,
+               near, small, cols)
 
 
 def launch_seconds(n: int, second: int, every: int, width: int) -> int:
@@ -726,6 +732,8 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
     near = _near_edge(rec, np.arange(n), n_rec0, n_rec0, X, interval_s)
     sources = telemetry.column_sources(sims[0].strut_names, recorders[0].metric_names)
     assert not np.any(sources[:, 0] == telemetry.SRC_ALT), "the variants' runway elevations are not passed"
+    near_k = np.zeros(n, dtype=np.bool_)   # a metrics-only launch's _scan_rows answers, by variant
+    small_k = np.ones(n, dtype=np.bool_)
     for c in range(n_chunks):
         targets = np.minimum(total, (c + 1) * chunk)
         n_rec0[:] = 0
@@ -739,20 +747,27 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
             t0 = time.perf_counter()
             n_ev[:] = ev_full
             # the blocks shared among the cores as they go (sim_core.sliced)
+            # (and, metrics only, the pass over the rows, _scan_rows, made by the kernel's threads
+            # block by block as each block is through the launch, while the other thread goes on
+            # with its slices; its columns in a new array each launch: the recorders keep views)
+            scan_block = None
+            if not files:
+                cols_k = np.empty((n, rec.shape[1], sources.shape[0]))
+                scan_block = functools.partial(_scan_block, rec, n_rec0, out, X, interval_s, sources,
+                                               near_k, small_k, cols_k)
             run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags, every, rec, n_rec0, peaks, out,
-                             ev_step, ev_flags, ev_x, n_ev, BLOCK_LANE_COST, get_num_threads())
+                             ev_step, ev_flags, ev_x, n_ev, BLOCK_LANE_COST, get_num_threads(),
+                             on_block_done=scan_block)
             t1 = time.perf_counter()
             timing["kernel_wall_s"] += t1 - t0
             relaunches += 1
-            # every launched variant's rows at once: the runway edges, and the metrics' columns
+            # every launched variant's rows: the runway edges, and the metrics' columns
             launched = np.flatnonzero(n_steps)
             first, last = n_rec0[launched], out[launched, 2]
             if files:
                 near_now = _near_edge(rec, launched, first, last, X, interval_s).tolist()
-            else:   # the runway edges and the metrics' columns in one pass over the rows
-                near_now, small, cols = _scan_launch(rec, launched, first, last, X, interval_s,
-                                                     telemetry.FINITE_TABLE_BOUND, sources)
-                near_now, small = near_now.tolist(), small.tolist()
+            else:   # scan_block's answers, by variant
+                near_now, small = near_k[launched].tolist(), small_k[launched].tolist()
                 # each variant's last row of this launch, in one copy (the buffer is reused)
                 last_rows = rec[launched, np.maximum(last - 1, 0)]
             # Python ints, read once: cheaper than numpy scalars in the loop
@@ -768,7 +783,7 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
                 a = firsts[q]
                 if nrec > a:   # this call's rows, with the mask from before its stop
                     if not files and small[q]:
-                        recorders[k].add_metric_rows(cols[q, a:nrec], last_rows[q:q + 1], masks[k])
+                        recorders[k].add_metric_rows(cols_k[k, a:nrec], last_rows[q:q + 1], masks[k])
                     else:
                         recorders[k].add_rows(rec[k, a:nrec], masks[k])
                 n_rec0[k] = nrec

@@ -207,6 +207,40 @@ def test_blocks_in_slices_keep_the_events_run_batch_keeps(monkeypatch):
         assert np.array_equal(got[name], ref[name]), name
 
 
+@pytest.mark.parametrize("n_threads", [1, 2])
+def test_each_block_is_handed_on_once_when_its_aircraft_are_through(monkeypatch, n_threads):
+    """``run_batch_sliced``'s ``on_block_done``: each aircraft with steps to take is handed on
+    exactly once (one that has none, never), after its last slice, with its state and ``out``
+    row final (what the aircraft alone ends with); sliced, by a kernel thread, a block at a time
+    while the other thread may still be going; on one thread (``run_batch``), all at once."""
+    import threading
+    dt, aircraft = _aircraft()
+    aircraft = (aircraft * 3)[:64]
+    b = _batch(aircraft)
+    b["n_steps"][5] = 0   # no steps: not handed on
+    seen, snapshots, lock = [], {}, threading.Lock()
+    main = threading.get_ident()
+
+    def done(w):
+        with lock:
+            seen.append((w.tolist(), threading.get_ident() != main))
+            for k in w.tolist():
+                snapshots[k] = (b["X"][k].copy(), b["out"][k].copy())
+
+    if n_threads == 2:
+        monkeypatch.setattr(sliced, "run_batch", _no_fallback)
+    _call(sliced.run_batch_sliced, dt, b, kernel.BLOCK_LANE_COST, n_threads, slice_steps=97, on_block_done=done)
+    handed = sorted(k for w, _thread in seen for k in w)
+    assert handed == [k for k in range(64) if k != 5]   # each once
+    if n_threads == 2:
+        assert len(seen) == 2 and all(thread for _w, thread in seen)   # the two blocks of 32, by the threads
+    else:
+        assert seen == [(handed, False)]
+    for k, (x, out) in snapshots.items():   # what it was handed on with is what it ends with
+        assert np.array_equal(x.view(np.int64), b["X"][k].view(np.int64)) and np.array_equal(out, b["out"][k]), k
+    assert tuple(b["out"][5]) == (0, ix.STOP_DONE, 0)
+
+
 def test_a_small_batch_or_one_thread_is_run_batch_itself(monkeypatch):
     """Where the plan runs aircraft alone, or there is one thread, ``run_batch_sliced`` hands the
     call to ``run_batch`` (its own sharing), with the same arguments."""

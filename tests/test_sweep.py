@@ -98,7 +98,7 @@ def test_events_kept_by_the_kernel_give_the_same_files_as_stopping_there(tmp_pat
 
 def test_metrics_only_equals_the_full_sweep_across_relaunches(tmp_path, monkeypatch):
     """A metrics-only sweep takes its metrics' columns of all variants' rows of a launch at once
-    (``sweep._scan_launch``): with a kernel that stops at every contact event (a buffer
+    (``sweep._scan_rows``, block by block as the kernel's threads finish them): with a kernel that stops at every contact event (a buffer
     of 0: relaunches within a chunk, so a variant's rows of a launch start part-way) and variants
     that end in different chunks, its metrics.csv is the full sweep's byte for byte."""
     import sim_core.sweep as sweep_mod
@@ -419,15 +419,25 @@ def test_table_columns_equal_the_full_tables(struts):
             telemetry.table_columns(rows, struts, 12.5, [bad])
 
 
+def _scan(rec, which, first, last, X, interval_s, bound, sources):
+    """``sweep._scan_rows`` into new arrays, its answers for the variants ``which`` in order."""
+    from sim_core.sweep import _scan_rows
+    near = np.zeros(rec.shape[0], dtype=bool)
+    small = np.zeros(rec.shape[0], dtype=bool)   # _scan_rows sets it for each of ``which``
+    cols = np.full((rec.shape[0], rec.shape[1], sources.shape[0]), np.nan)
+    _scan_rows(rec, which, first, last, X, interval_s, bound, sources, near, small, cols)
+    return near[which], small[which], cols[which]
+
+
 def test_scan_launch_takes_the_columns_and_flags_the_variants_with_rows_out_of_range():
-    """``sweep._scan_launch``: the metrics' columns (and the Euler angles, from unit and non-unit
+    """``sweep._scan_rows``: the metrics' columns (and the Euler angles, from unit and non-unit
     quaternions) of every variant's rows of a launch, equal bit for bit to
     ``telemetry.table_columns`` of those rows alone, and for each variant whether all of its
     rows are below ``FINITE_TABLE_BOUND`` (then no telemetry row would be dropped). A huge
     value or a NaN outside a variant's rows of the launch does not count against it."""
     from sim_core.physics.kernel import record_width
     from sim_core.physics import layout as ix
-    from sim_core.sweep import _metric_sources, _scan_launch
+    from sim_core.sweep import _metric_sources
     struts = ("nose", "left", "right")
     rng = np.random.default_rng(7)
     rec = rng.normal(size=(4, 40, record_width(3)))
@@ -447,7 +457,7 @@ def test_scan_launch_takes_the_columns_and_flags_the_variants_with_rows_out_of_r
     sources = telemetry.column_sources(struts, names)
     which = np.arange(4)
     for w in (which, np.array([0, 2, 3])):   # every variant launched, or some
-        near, small, cols = _scan_launch(rec, w, first[w], last[w], X, 0.01, telemetry.FINITE_TABLE_BOUND, sources)
+        near, small, cols = _scan(rec, w, first[w], last[w], X, 0.01, telemetry.FINITE_TABLE_BOUND, sources)
         assert small.tolist() == [k in (1, 2) for k in w]
         assert not near.any()
         for q, k in enumerate(w):
@@ -459,7 +469,7 @@ def test_scan_launch_takes_the_columns_and_flags_the_variants_with_rows_out_of_r
     many[..., 1 + ix.X_N] = 1000.0
     many[..., 1 + ix.X_E] = 0.0
     many[1, :, 1 + ix.Q0:1 + ix.Q3 + 1] *= 3.0
-    near, small, cols = _scan_launch(many, np.arange(2), np.zeros(2, int), np.full(2, 3000), X[:2], 0.01,
+    near, small, cols = _scan(many, np.arange(2), np.zeros(2, int), np.full(2, 3000), X[:2], 0.01,
                                      telemetry.FINITE_TABLE_BOUND, sources)
     assert small.all() and not near.any()
     for k in range(2):
@@ -498,7 +508,7 @@ def test_near_edge_flags_the_variants_the_rule_says(seed, interval_s):
     from sim_core.conditions import RUNWAY_LENGTH_M, RUNWAY_WIDTH_M
     from sim_core.physics import layout as ix
     from sim_core.physics.kernel import record_width
-    from sim_core.sweep import _near_edge, _scan_launch
+    from sim_core.sweep import _near_edge
     sources = telemetry.column_sources(("nose", "left", "right"), ["t_s", "theta_deg"])
     rng = np.random.default_rng(seed)
     nv, nr = 9, 7
@@ -524,7 +534,7 @@ def test_near_edge_flags_the_variants_the_rule_says(seed, interval_s):
         want = _near_edge_by_numpy(rec, which, first[which], last[which], X, interval_s)
         assert _near_edge(rec, which, first[which], last[which], X, interval_s).tolist() == want
         # the metrics-only sweep's one pass over the rows gives the same answer
-        near, _small, _cols = _scan_launch(rec, which, first[which], last[which], X, interval_s,
+        near, _small, _cols = _scan(rec, which, first[which], last[which], X, interval_s,
                                            telemetry.FINITE_TABLE_BOUND, sources)
         assert near.tolist() == want
 
