@@ -314,3 +314,57 @@ def test_the_single_derivative_refuses_arrays_it_would_misread():
     wide[:, 0] = x
     with pytest.raises(AssertionError):
         call(X=wide[:, :1])   # the right shape, but every other value of the memory
+
+
+def _isa_interval(alt_m):
+    """The ISA table's interval that ``atmosphere.isa_density`` evaluates at ``alt_m``."""
+    from sim_core.physics import atmosphere as atm
+    h = min(max(alt_m, atm.ALT_MIN_M), atm.ALT_MAX_M)
+    return min(atm.ISA_LAST, max(0, int((h - atm.ALT_MIN_M) / atm.ISA_STEP_M)))
+
+
+@MODES
+def test_lanes_in_one_band_of_altitude_and_the_flow_angles_special_cases_are_the_aircraft_alone(diag):
+    """The block's density and flow angles (``kernel.block_angles``) take a loop that vectorises
+    where they can: the density from one interval's polynomial where every lane's altitude lies
+    in that interval of the ISA table, and ``angles_finish``'s usual path on every lane, its
+    other branches by a call for the lanes that take them. A block of one aircraft at rest in
+    one band of altitude, with lanes that have no airspeed at all, no aerodynamics, a sideways
+    airflow only (alpha = atan2(0, 0)) and a stall blend so sharp that e1 and exp(2 m a0)
+    overflow; then the same block with one lane 60 m higher (another interval), and with one
+    NaN altitude: every lane is the aircraft alone, bit for bit."""
+    rest = next(s for s in _states() if s[0] == "rest")
+    name, x, t, B, S, P, U = rest
+    lanes = [rest]
+    for dz in (0.4, -0.6, 0.9):   # heights within the interval of the state's altitude
+        xz = x.copy()
+        xz[ix.X_D] += dz
+        lanes.append((f"dz {dz}", xz, t, B, S, P, U))
+    still = x.copy()
+    still[ix.U:ix.W + 1] = 0.0   # no wind in rest.toml: no airspeed at all
+    side = x.copy()
+    side[ix.U], side[ix.V], side[ix.W] = 0.0, 2.0, 0.0
+    no_aero = B.copy()
+    no_aero[ix.B_HAS_AERO] = 0.0
+    sharp = B.copy()
+    sharp[ix.B_STALL_BLEND] = 1e-4
+    lanes += [("still", still, t, B, S, P, U), ("sideways", side, t, B, S, P, U),
+              ("no aero", x, t, no_aero, S, P, U), ("sharp blend", x, t, sharp, S, P, U)]
+    assert len({_isa_interval(b[ix.B_RWY_ELEV] - xx[ix.X_D]) for _n, xx, _t, b, *_ in lanes}) == 1
+    high = x.copy()
+    high[ix.X_D] -= 60.0
+    nan_alt = x.copy()
+    nan_alt[ix.X_D] = np.nan
+    for block in (lanes, lanes[:5] + [("60 m up", high, t, B, S, P, U)] + lanes[5:],
+                  lanes + [("NaN altitude", nan_alt, t, B, S, P, U)]):
+        dX, dS, dG, flags, thr = _block(block, diag)
+        for k in range(BLK):
+            want_dx, want_dS, want_dG, want_flags, want_thr = _single(block[k % len(block)])
+            label = block[k % len(block)][0]
+            assert _same_bits(dX[:, k], want_dx), label
+            if diag != DIAG_NONE:
+                assert np.array_equal(flags[:, k], want_flags), label
+                assert thr[k] == want_thr, label
+            if diag == DIAG_ALL:
+                assert _same_bits(dS[:, :, k], want_dS), label
+                assert _same_bits(dG[:, k], want_dG), label

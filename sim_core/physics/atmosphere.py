@@ -77,18 +77,41 @@ def _isa_table() -> np.ndarray:
 
 _ISA_TAB = _isa_table()
 _ISA_LAST = _N_INTERVALS
+ISA_LAST = _ISA_LAST   # the table's last interval
 
 
-@njit(cache=True, nogil=True, error_model="numpy", _nrt=False, inline="always")
+_INLINE = dict(cache=True, nogil=True, error_model="numpy", _nrt=False, inline="always")
+
+
+@njit(**_INLINE)
+def isa_clamp(alt_m):
+    """The altitude the table is evaluated at: clamped to ALT_MIN_M .. ALT_MAX_M (NaN stays NaN)."""
+    return min(max(alt_m, ALT_MIN_M), ALT_MAX_M)
+
+
+@njit(**_INLINE)
+def isa_position(h):
+    """Where the clamped altitude ``h`` lies in the table, in intervals from its first node:
+    ``isa_density`` takes the interval of its whole part (NaN for a NaN altitude)."""
+    return (h - ALT_MIN_M) * _INV_STEP
+
+
+@njit(**_INLINE)
+def isa_polynomial(j, h):
+    """The table's polynomial of interval ``j`` at the clamped altitude ``h`` [kg/m^3]."""
+    d = h - (ALT_MIN_M + ISA_STEP_M * j)
+    return (_ISA_TAB[j, 0] + d * (_ISA_TAB[j, 1] + d * (_ISA_TAB[j, 2] + d * (_ISA_TAB[j, 3] + d * (
+        _ISA_TAB[j, 4] + d * _ISA_TAB[j, 5])))))
+
+
+@njit(**_INLINE)
 def isa_density(alt_m):
     """ISA air density [kg/m^3] at a geometric altitude above sea level [m] (the table of
     Taylor polynomials, see the module's docstring). NaN for a NaN altitude."""
-    h = min(max(alt_m, ALT_MIN_M), ALT_MAX_M)
+    h = isa_clamp(alt_m)
     if h != h:
         return h
     # the interval; at a node the rounding of the product may pick the interval below it, whose
     # polynomial is as good there
-    j = min(_ISA_LAST, max(0, int((h - ALT_MIN_M) * _INV_STEP)))
-    d = h - (ALT_MIN_M + ISA_STEP_M * j)
-    return (_ISA_TAB[j, 0] + d * (_ISA_TAB[j, 1] + d * (_ISA_TAB[j, 2] + d * (_ISA_TAB[j, 3] + d * (
-        _ISA_TAB[j, 4] + d * _ISA_TAB[j, 5])))))
+    j = min(_ISA_LAST, max(0, int(isa_position(h))))
+    return isa_polynomial(j, h)

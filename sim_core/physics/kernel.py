@@ -67,7 +67,7 @@ from numba.np.arrayobj import reshape_unchecked
 from . import layout as ix
 from .layout import DIAG_ALL, DIAG_NONE, DIAG_STEP
 from .aero import aero_angles, aero_coeffs, angle_inputs, angles_finish, blend_input
-from .atmosphere import isa_density
+from .atmosphere import ISA_LAST, isa_clamp, isa_density, isa_polynomial, isa_position
 from .fused import dot3, fma, rk4_sum
 from .gear import (fold_cos, lane_views, oleo_pneumatic, steering_psi, strut_core, strut_runway, strut_turn,
                    struts_forces_at, turn_is_plain)
@@ -696,7 +696,8 @@ W_FPN = 46                                        # oleo-pneumatic strut force (
 W_FOLD = 47                                       # a retracted wheel's fold (gear.fold_cos)
 W_SB, W_XE = 48, 49                               # the inputs of asin (beta) and exp (e1)
 W_PLAIN = 50                                      # 1: the strut's turn needs no call (gear.turn_is_plain)
-N_W = 51
+W_CALL = 51                                       # 1: the lane's angles need angles_finish's calls
+N_W = 52
 
 
 @njit(**_NORC)
@@ -872,8 +873,28 @@ def block_angles(W, B, m):
     gets the single aircraft's bits). A lane whose V is below 1e-9 or that has no aerodynamics
     gets the angles and exponentials computed anyway; ``angles_finish`` then chooses its values
     as ``aero_angles`` does."""
+    # the density: where every lane's altitude lies in the table interval of the first lane's
+    # (a block's aircraft are as a rule within 25 m of each other), that interval's polynomial
+    # in one loop over the lanes, which vectorises (issue 17, twenty-first round: the table's
+    # loads lane by lane kept the loop scalar, some 4 % of a stage); else isa_density lane by
+    # lane. The same operations on each lane as isa_density, so the same bits.
+    x0 = isa_position(isa_clamp(W[W_H, 0]))
+    n_out = m
+    j0 = 0
+    if x0 >= 0.0:   # (not NaN)
+        j0 = min(ISA_LAST, int(x0))
+        lo = float(j0)
+        n_out = 0
+        for k in range(m):   # int(x) == j0 exactly where j0 <= x < j0 + 1 (x >= 0; NaN is out)
+            x = isa_position(isa_clamp(W[W_H, k]))
+            n_out += 0 if (x >= lo) & (x < lo + 1.0) else 1
+    if n_out == 0:
+        for k in range(m):
+            W[W_RHO, k] = isa_polynomial(j0, isa_clamp(W[W_H, k]))
+    else:
+        for k in range(m):
+            W[W_RHO, k] = isa_density(W[W_H, k])
     for k in range(m):
-        W[W_RHO, k] = isa_density(W[W_H, k])
         W[W_V, k], W[W_SB, k] = angle_inputs(W[W_UA, k], W[W_VA, k], W[W_WA, k])
     m4 = m - m % 4
     for k in range(0, m4, 4):
@@ -888,10 +909,38 @@ def block_angles(W, B, m):
         exp_4(W, W_E1, W_XE, k)
     for k in range(m4, m):
         W[W_E1, k] = exp_1(W[W_XE, k])
+    # angles_finish in two loops (issue 17, twenty-first round: its branches and calls kept the
+    # loop scalar, some 4 % of a stage): its usual path on every lane, without a branch (it
+    # vectorises), the other lanes' values chosen as it chooses them; then angles_finish itself
+    # for the lanes that need a call (e1 or exp(2 m a0) near the ends of their range, or
+    # alpha = atan2(+-0, +-0)), from the angles left unchanged for them. The same operations on
+    # each lane, so the same bits.
     for k in range(m):
-        (W[W_V, k], W[W_ALPHA, k], W[W_BETA, k], W[W_E1, k], W[W_E2, k], W[W_SA, k],
-         W[W_CA, k]) = angles_finish(B, k, W[W_UA, k], W[W_WA, k], W[W_V, k], W[W_ALPHA, k], W[W_BETA, k],
-                                     W[W_E1, k])
+        V, alpha, beta, e1 = W[W_V, k], W[W_ALPHA, k], W[W_BETA, k], W[W_E1, k]
+        ua, wa = W[W_UA, k], W[W_WA, k]
+        e12 = B[ix.BD_E12, k]
+        e2 = e12 / e1
+        hxz = math.sqrt(ua * ua + wa * wa)
+        inv = 1.0 / hxz
+        sa = wa * inv
+        ca = ua * inv
+        still = V < 1e-9
+        plain = B[ix.B_HAS_AERO, k] < 0.5
+        usual = (e1 > 1e-250) & (e1 < 1e250) & (e12 < 1e250) & (hxz > 0.0)
+        W[W_CALL, k] = 0.0 if still | plain | usual else 1.0
+        keep = not (still | plain)
+        W[W_V, k] = 0.0 if still else V
+        W[W_ALPHA, k] = 0.0 if still else alpha
+        W[W_BETA, k] = 0.0 if still else beta
+        W[W_E1, k] = e1 if keep else 0.0
+        W[W_E2, k] = e2 if keep else 0.0
+        W[W_SA, k] = sa if keep else 0.0
+        W[W_CA, k] = ca if keep else 0.0
+    for k in range(m):
+        if W[W_CALL, k] > 0.5:
+            (W[W_V, k], W[W_ALPHA, k], W[W_BETA, k], W[W_E1, k], W[W_E2, k], W[W_SA, k],
+             W[W_CA, k]) = angles_finish(B, k, W[W_UA, k], W[W_WA, k], W[W_V, k], W[W_ALPHA, k], W[W_BETA, k],
+                                         W[W_E1, k])
 
 
 @njit(**_NORC)
