@@ -51,10 +51,10 @@ def launch_arrays(n_variants: int = 100) -> list:
     captured: list = []
     real = sliced.run_batch_sliced
 
-    def capture(*args):
+    def capture(*args, **kw):   # (the keywords, the metrics' pass over the rows, are not kept)
         if not captured:
             captured.extend(a.copy() if isinstance(a, np.ndarray) else a for a in args)
-        return real(*args)
+        return real(*args, **kw)
 
     sweep.run_batch_sliced = capture
     try:

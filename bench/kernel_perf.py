@@ -1,0 +1,278 @@
+"""Where the batch kernel's compiled code spends its time, by sampling it with ``perf`` (not a test):
+prints its figures.
+
+``block_profile.py`` times each loop over a block's lanes on its own, in Python's view of the
+kernel; this looks at the machine code itself. It takes one launch of the 100-variant
+metrics-only sweep (``bench_sweep.py``'s, on one thread), runs the first block of it
+(``kernel._batch_block``, 32 lanes) again and again under ``perf record -e cpu-clock``, and
+attributes the samples:
+
+- to the compiled functions (``eval_block_stage``: RK4's stages 2-4; ``eval_block_step``: stage
+  1 of the steps without a row; ``eval_block``: with a row; ``_run_block``: the step's
+  bookkeeping, projections, events and peaks), by their addresses: numba loads each library's
+  object code from its cache file, whose ELF symbol table gives every function's offset in the
+  loaded code;
+- to glibc's vector maths (``libmvec``), the C library, the operating system's kernel and the
+  rest;
+- and, within the hottest functions, to windows of 48 instructions, with the count of packed
+  (4-lane ``ymm``) and scalar (``sd``) floating-point instructions in each: a hot window of
+  scalar instructions is a loop over lanes that did not vectorise (docs/speed.md, twenty-first
+  round: the density and ``angles_finish`` loops, some 8 % of a stage, found so).
+
+It needs ``perf`` (the kernel's software clock event is enough; a virtual machine without
+hardware counters will do) and binutils' ``readelf`` and ``objdump``.
+
+    .venv/bin/python bench/kernel_perf.py [--launch 0|1|2] [--steps 2000] [--seconds 3] [--windows 8]
+
+``--launch``: the sweep's launch whose states are taken (0: the first 5 s, the drop and the
+oleos ringing; 2: the last 5 s, at rest).
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import ctypes
+import os
+import re
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+WINDOW = 48   # instructions per window
+
+
+def elf_in(blob: bytes) -> bytes:
+    """The first ELF object in ``blob`` (numba's cache file holds its library's object code in a
+    pickle), cut at its section headers' end; ValueError if there is none."""
+    i = blob.find(b"\x7fELF")
+    if i < 0:
+        raise ValueError("no ELF object in the cache file")
+    e = blob[i:]
+    shoff = struct.unpack_from("<Q", e, 0x28)[0]
+    shentsize, shnum = struct.unpack_from("<HH", e, 0x3A)
+    return e[:shoff + shentsize * shnum]
+
+
+def code_section(obj: Path) -> tuple[str, int]:
+    """(index, file offset) of the object's code section (``.ltext``: numba's large code
+    model; else ``.text``) as ``readelf -SW`` prints them."""
+    out = subprocess.run(["readelf", "-SW", str(obj)], capture_output=True, text=True, check=True).stdout
+    found = {}
+    for line in out.splitlines():
+        m = re.match(r"\s*\[\s*(\d+)\]\s+(\S+)\s+\S+\s+[0-9a-f]+\s+([0-9a-f]+)\s+([0-9a-f]+)", line)
+        if m:
+            found[m.group(2)] = (m.group(1), int(m.group(3), 16), int(m.group(4), 16))
+    for name in (".ltext", ".text"):
+        if name in found and found[name][2] > 0:
+            return found[name][0], found[name][1]
+    raise ValueError(f"no code section in {obj}")
+
+
+def short_name(symbol: str) -> str:
+    """``_ZN8sim_core7physics6kernel16eval_block_stageB4v467B52...`` -> ``kernel.eval_block_stage``
+    (the Itanium mangling's length-prefixed names; a numba name's ``B`` part and anything after
+    are its version and signature); other symbols as they are, cut to 40 characters."""
+    if not symbol.startswith("_ZN"):
+        return symbol[:40]
+    names, i = [], 3
+    while i < len(symbol) and symbol[i].isdigit():
+        j = i
+        while j < len(symbol) and symbol[j].isdigit():
+            j += 1
+        n = int(symbol[i:j])
+        names.append(symbol[j:j + n])
+        i = j + n
+    wrapper = names[:1] == ["cpython"]   # the Python wrapper numba adds to an entry point
+    names = [p for p in names if p not in ("cpython", "sim_core", "physics")]
+    return ("(wrapper) " if wrapper else "") + ".".join(names[-2:]) if names else symbol[:40]
+
+
+def functions(obj: Path, section: str) -> list[tuple[int, int, str, str]]:
+    """(offset, size, short name, symbol) of every function in the object's code section."""
+    out = subprocess.run(["readelf", "-sW", str(obj)], capture_output=True, text=True, check=True).stdout
+    rows = []
+    for line in out.splitlines():
+        f = line.split()
+        if len(f) >= 8 and f[3] == "FUNC" and f[6] == section and int(f[2]) > 0:
+            rows.append((int(f[1], 16), int(f[2]), short_name(f[7]), f[7]))
+    return sorted(rows)
+
+
+def owner(ip: int, spans: list[tuple[int, int, str]]) -> str | None:
+    """The name of the span (start, end, name) holding the address ``ip``, or None."""
+    for lo, hi, name in spans:
+        if lo <= ip < hi:
+            return name
+    return None
+
+
+def windows(obj: Path, offset: int, size: int, hits: collections.Counter) -> list[tuple[int, int, int, int]]:
+    """The function at ``offset`` (``size`` bytes) of ``obj``'s code section in windows of
+    ``WINDOW`` instructions: (first offset, samples, packed ymm instructions, scalar sd ones),
+    the most sampled first; ``hits`` counts samples by offset from the function's start."""
+    dis = subprocess.run(["objdump", "-d", "--no-show-raw-insn", "--start-address", hex(offset),
+                          "--stop-address", hex(offset + size), str(obj)],
+                         capture_output=True, text=True, check=True).stdout
+    ins = []
+    for line in dis.splitlines():
+        m = re.match(r"\s*([0-9a-f]+):\s+(\S+)\s*(.*)", line)
+        if m:
+            ins.append((int(m.group(1), 16) - offset, m.group(2), m.group(3)))
+    out = []
+    for i in range(0, len(ins), WINDOW):
+        seg = ins[i:i + WINDOW]
+        n = sum(hits.get(o, 0) for o, _op, _args in seg)
+        packed = sum(1 for _o, op, args in seg if op.startswith("v") and op.endswith("pd") and "ymm" in args)
+        scalar = sum(1 for _o, op, _args in seg if op.startswith("v") and op.endswith("sd"))
+        out.append((seg[0][0], n, packed, scalar))
+    return sorted(out, key=lambda w: -w[1])
+
+
+def launch_args(which: int) -> list:
+    """The arguments of the metrics-only sweep's launch ``which`` (one thread: ``run_batch``)."""
+    import bench_sweep
+    import sim_core.sweep as sweep
+    real = sweep.run_batch_sliced
+    calls = []
+
+    def capture(*a, **kw):
+        calls.append([x.copy() if isinstance(x, np.ndarray) else x for x in a])
+        return real(*a, **kw)
+
+    numba.set_num_threads(1)
+    sweep.run_batch_sliced = capture
+    try:
+        bench_sweep.one_sweep(100, metrics_only=True)
+    finally:
+        sweep.run_batch_sliced = real
+    if not 0 <= which < len(calls):
+        raise SystemExit(f"--launch must be 0..{len(calls) - 1}, not {which}")
+    return calls[which]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--launch", type=int, default=2)
+    ap.add_argument("--steps", type=int, default=2000, help="steps of the block per run")
+    ap.add_argument("--seconds", type=float, default=3.0, help="how long to sample")
+    ap.add_argument("--windows", type=int, default=8, help="hottest windows shown per function")
+    args = ap.parse_args(argv)
+    for tool in ("perf", "readelf", "objdump"):
+        if shutil.which(tool) is None:
+            print(f"kernel_perf: needs {tool} (not found)", file=sys.stderr)
+            return 2
+    from sim_core.physics import kernel
+    a = launch_args(args.launch)
+    rec, evs = a[10].copy(), (a[14].copy(), a[15].copy(), a[16].copy())
+    lanes = np.arange(min(kernel.BATCH_BLOCK, a[0].shape[0]))
+    n_steps = np.minimum(a[2], args.steps)
+
+    def run():
+        kernel._batch_block(a[0].copy(), a[1], n_steps, a[3], a[4], a[5], a[6], a[7], a[8].copy(), a[9], rec,
+                            a[11], a[12].copy(), a[13].copy(), lanes, evs[0], evs[1], evs[2], a[17].copy())
+
+    run()   # loads every library the block's code calls
+    # the loaded kernel libraries: each dispatcher's cache file, whose object code must be what
+    # this process runs (the first bytes of its entry point)
+    spans, objs = [], {}
+    tmp = Path(tempfile.mkdtemp(prefix="kernel_perf_"))
+    for disp in (kernel.run_batch, kernel._batch_block):
+        for cres in disp.overloads.values():
+            base = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+            for nbc in sorted(Path(disp._cache._cache_path).glob(f"kernel.{disp.py_func.__name__}-*.nbc")):
+                obj = tmp / (nbc.stem + ".o")
+                try:
+                    obj.write_bytes(elf_in(nbc.read_bytes()))
+                    sec, off = code_section(obj)
+                except (ValueError, subprocess.CalledProcessError):
+                    continue
+                fns = functions(obj, sec)
+                top = [f for f in fns if f[3] == cres.fndesc.llvm_func_name]
+                if not top:
+                    continue
+                start = base - top[0][0]
+                if ctypes.string_at(base, 32) != obj.read_bytes()[off + top[0][0]:off + top[0][0] + 32]:
+                    continue
+                for o, size, name, _sym in fns:
+                    spans.append((start + o, start + o + size, name))
+                    objs[name] = objs.get(name) or (obj, o, size, start + o)
+                break
+    if not spans:
+        print("kernel_perf: the kernel's cache files were not found or do not match the loaded code",
+              file=sys.stderr)
+        return 2
+    data = tmp / "perf.data"
+    rec_p = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", "10000", "-p", str(os.getpid()),
+                              "-o", str(data)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    time.sleep(0.5)
+    t0 = time.perf_counter()
+    n_runs = 0
+    while time.perf_counter() - t0 < args.seconds:
+        run()
+        n_runs += 1
+    rec_p.send_signal(2)
+    _out, err = rec_p.communicate()
+    if rec_p.returncode not in (0, -2) or not data.exists():
+        print(f"kernel_perf: perf record failed: {err.decode(errors='replace').strip()}", file=sys.stderr)
+        return 2
+    script = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip,dso"], capture_output=True,
+                            text=True).stdout
+    by_part: collections.Counter = collections.Counter()
+    by_fn: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+    for line in script.splitlines():
+        f = line.split()
+        if not f:
+            continue
+        try:
+            ip = int(f[0], 16)
+        except ValueError:
+            continue
+        dso = f[1] if len(f) > 1 else ""
+        name = owner(ip, spans)
+        if name is not None:
+            by_part[name] += 1
+            by_fn[name][ip - objs[name][3]] += 1
+        elif "libmvec" in dso:
+            by_part["glibc's vector maths (libmvec)"] += 1
+        elif "kernel.kallsyms" in dso:
+            by_part["the operating system's kernel"] += 1
+        elif "libc." in dso:
+            by_part["the C library"] += 1
+        else:
+            by_part["the rest (Python, numpy, other code)"] += 1
+    total = sum(by_part.values())
+    if total == 0:
+        print("kernel_perf: no samples", file=sys.stderr)
+        return 2
+    lane_steps = n_runs * lanes.size * int(n_steps[lanes].max())
+    print(f"the sweep's launch {args.launch}, its first block ({lanes.size} lanes), {n_runs} runs of "
+          f"{int(n_steps[lanes].max())} steps, {total} samples ({time.perf_counter() - t0:.1f} s, "
+          f"{(time.perf_counter() - t0) / lane_steps * 1e9:.0f} ns a lane-step with perf running):")
+    for name, n in by_part.most_common():
+        print(f"  {name:40s} {100 * n / total:5.1f} %")
+    for name, n in by_part.most_common(3):
+        if name not in objs:
+            continue
+        obj, o, size, _start = objs[name]
+        print(f"  {name}: its hottest windows of {WINDOW} instructions (offset, share of all samples, "
+              f"packed ymm / scalar sd instructions)")
+        for off, hits, packed, scalar in windows(obj, o, size, by_fn[name])[:args.windows]:
+            if hits:
+                print(f"    +{off:#07x} {100 * hits / total:5.1f} %   {packed:3d} packed {scalar:3d} scalar")
+    shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+"""``bench/kernel_perf.py``: the batch kernel's samples attributed to its compiled functions."""
+from __future__ import annotations
+
+import shutil
+import struct
+import subprocess
+
+import pytest
+
+from bench import kernel_perf
+
+
+def _fake_elf(body: bytes, n_sections: int) -> bytes:
+    """An ELF header whose section headers (64 bytes each) start right after ``body``."""
+    head = bytearray(b"\x7fELF" + bytes(60))
+    shoff = len(head) + len(body)
+    struct.pack_into("<Q", head, 0x28, shoff)
+    struct.pack_into("<HH", head, 0x3A, 64, n_sections)
+    return bytes(head) + body + bytes(64 * n_sections)
+
+
+def test_the_object_is_cut_out_of_the_cache_file_at_its_section_headers_end():
+    obj = _fake_elf(b"code" * 10, 3)
+    assert kernel_perf.elf_in(b"pickled header" + obj + b"the rest of the pickle") == obj
+    with pytest.raises(ValueError, match="no ELF"):
+        kernel_perf.elf_in(b"no object here")
+
+
+def test_symbols_are_shortened_to_module_and_function():
+    assert kernel_perf.short_name("_ZN8sim_core7physics6kernel16eval_block_stageB4v467B52c8tJTIeF") \
+        == "kernel.eval_block_stage"
+    assert kernel_perf.short_name("_ZN8sim_core7physics4gear11_struts3_atB3v51B52") == "gear._struts3_at"
+    assert kernel_perf.short_name("_ZN7cpython8sim_core7physics6kernel12_batch_blockB4v391") \
+        == "(wrapper) kernel._batch_block"
+    assert kernel_perf.short_name("NRT_incref") == "NRT_incref"
+
+
+def test_an_address_belongs_to_the_span_that_holds_it():
+    spans = [(100, 200, "a"), (200, 260, "b")]
+    assert [kernel_perf.owner(ip, spans) for ip in (99, 100, 199, 200, 259, 260)] == [None, "a", "a", "b", "b", None]
+
+
+def _perf_works() -> bool:
+    if not all(shutil.which(t) for t in ("perf", "readelf", "objdump")):
+        return False
+    try:
+        r = subprocess.run(["perf", "record", "-q", "-e", "cpu-clock", "-o", "/dev/null", "--", "true"],
+                           capture_output=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return r.returncode == 0
+
+
+@pytest.mark.skipif(not _perf_works(), reason="needs perf (cpu-clock), readelf and objdump")
+def test_the_samples_fall_in_the_kernels_compiled_functions(capsys):
+    """Sampled for half a second, the block's time is in its compiled stages (RK4's later stages
+    most of all) and its bookkeeping, each with its hottest windows of instructions."""
+    assert kernel_perf.main(["--seconds", "0.5", "--windows", "2", "--steps", "300"]) == 0
+    out = capsys.readouterr().out
+    shares = {}
+    for line in out.splitlines():
+        parts = line.strip().split()
+        if len(parts) >= 3 and parts[-1] == "%" and not parts[0].startswith("+"):
+            shares[" ".join(parts[:-2])] = float(parts[-2])
+    assert shares["kernel.eval_block_stage"] > 25.0, out
+    assert shares["kernel._run_block"] > 3.0, out
+    assert sum(v for k, v in shares.items() if k.startswith("kernel.")) > 70.0, out
+    assert "kernel.eval_block_stage: its hottest windows" in out
+    assert sum(1 for line in out.splitlines() if line.strip().startswith("+0x")) >= 4, out
