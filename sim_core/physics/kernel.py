@@ -871,10 +871,11 @@ def block_angles(W, B, m):
     in its order, each a loop over the lanes, the transcendental functions four lanes per call of
     glibc's vector maths (``mvec``: a lane's result does not depend on the others', so each lane
     gets the single aircraft's bits). A lane whose V is below 1e-9 or that has no aerodynamics
-    gets the angles and exponentials computed anyway; ``angles_finish`` then chooses its values
-    as ``aero_angles`` does."""
+    gets the angles and exponentials computed anyway; the last two loops then choose its values
+    as ``angles_finish`` (and so ``aero_angles``) does."""
     # the density: where every lane's altitude lies in the table interval of the first lane's
-    # (a block's aircraft are as a rule within 25 m of each other), that interval's polynomial
+    # (a sweep's or a study's aircraft on one runway nearly always do: the intervals are 25 m
+    # wide; a lane in another one sends the block down the other path), that interval's polynomial
     # in one loop over the lanes, which vectorises (issue 17, twenty-first round: the table's
     # loads lane by lane kept the loop scalar, some 4 % of a stage); else isa_density lane by
     # lane. The same operations on each lane as isa_density, so the same bits.
