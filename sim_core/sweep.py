@@ -759,6 +759,8 @@ def _run_batch(variants: list[Variant], strut: str, progress: Callable[[float], 
                              ev_step, ev_flags, ev_x, n_ev, BLOCK_LANE_COST, get_num_threads(),
                              on_block_done=scan_block)
             t1 = time.perf_counter()
+            # (a metrics-only sweep's pass over the rows, some 2 % of it, is inside this time now:
+            # the kernel's threads make it as they go)
             timing["kernel_wall_s"] += t1 - t0
             relaunches += 1
             # every launched variant's rows: the runway edges, and the metrics' columns
