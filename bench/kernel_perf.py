@@ -150,12 +150,14 @@ def launch_args(which: int) -> list:
         calls.append([x.copy() if isinstance(x, np.ndarray) else x for x in a])
         return real(*a, **kw)
 
-    numba.set_num_threads(1)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)   # (the launches as run_batch takes them; put back after)
     sweep.run_batch_sliced = capture
     try:
         bench_sweep.one_sweep(100, metrics_only=True)
     finally:
         sweep.run_batch_sliced = real
+        numba.set_num_threads(threads)
     if not 0 <= which < len(calls):
         raise SystemExit(f"--launch must be 0..{len(calls) - 1}, not {which}")
     return calls[which]

@@ -55,7 +55,10 @@ def _perf_works() -> bool:
 def test_the_samples_fall_in_the_kernels_compiled_functions(capsys):
     """Sampled for half a second, the block's time is in its compiled stages (RK4's later stages
     most of all) and its bookkeeping, each with its hottest windows of instructions."""
+    import numba
+    threads = numba.get_num_threads()
     assert kernel_perf.main(["--seconds", "0.5", "--windows", "2", "--steps", "300"]) == 0
+    assert numba.get_num_threads() == threads   # the process's thread count is left as it was
     out = capsys.readouterr().out
     shares = {}
     for line in out.splitlines():
