@@ -30,6 +30,7 @@ oleos ringing; 2: the last 5 s, at rest).
 from __future__ import annotations
 
 import argparse
+import bisect
 import collections
 import ctypes
 import os
@@ -109,11 +110,12 @@ def functions(obj: Path, section: str) -> list[tuple[int, int, str, str]]:
     return sorted(rows)
 
 
-def owner(ip: int, spans: list[tuple[int, int, str]]) -> str | None:
-    """The name of the span (start, end, name) holding the address ``ip``, or None."""
-    for lo, hi, name in spans:
-        if lo <= ip < hi:
-            return name
+def owner(ip: int, spans: list[tuple]) -> tuple | None:
+    """The span (start, end, name, ...) holding the address ``ip``, or None; ``spans`` sorted
+    by start and not overlapping."""
+    i = bisect.bisect_right(spans, (ip, float("inf"))) - 1
+    if i >= 0 and spans[i][0] <= ip < spans[i][1]:
+        return spans[i]
     return None
 
 
@@ -185,15 +187,24 @@ def main(argv=None) -> int:
                             a[11], a[12].copy(), a[13].copy(), lanes, evs[0], evs[1], evs[2], a[17].copy())
 
     run()   # loads every library the block's code calls
-    # the loaded kernel libraries: each dispatcher's cache file, whose object code must be what
-    # this process runs (the first bytes of its entry point)
-    spans, objs = [], {}
+    # every kernel library loaded in this process: each compiled function of the physics that
+    # has been called has a library of its own, holding copies of what it calls, and a call
+    # runs whichever copy the process loaded first (a test that called eval_block_stage alone
+    # has one), so all of them are read: each dispatcher's cache file, whose object code must be
+    # what this process runs (the first bytes of its entry point)
+    from numba.core.registry import CPUDispatcher
+    from sim_core.physics import aero, atmosphere, gear, structure
+    spans: list[tuple[int, int, str, tuple]] = []
     tmp = Path(tempfile.mkdtemp(prefix="kernel_perf_"))
-    for disp in (kernel.run_batch, kernel._batch_block):
+    dispatchers = {id(d): d for mod in (kernel, gear, aero, atmosphere, structure) for d in vars(mod).values()
+                   if isinstance(d, CPUDispatcher) and d.overloads}
+    for disp in dispatchers.values():
+        module = disp.py_func.__module__.rsplit(".", 1)[-1]
+        files = sorted(Path(disp._cache._cache_path).glob(f"{module}.{disp.py_func.__name__}-*.nbc"))
         for cres in disp.overloads.values():
             base = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
-            for nbc in sorted(Path(disp._cache._cache_path).glob(f"kernel.{disp.py_func.__name__}-*.nbc")):
-                obj = tmp / (nbc.stem + ".o")
+            for nbc in files:
+                obj = tmp / f"{module}.{nbc.stem}.o"
                 try:
                     obj.write_bytes(elf_in(nbc.read_bytes()))
                     sec, off = code_section(obj)
@@ -201,19 +212,17 @@ def main(argv=None) -> int:
                     continue
                 fns = functions(obj, sec)
                 top = [f for f in fns if f[3] == cres.fndesc.llvm_func_name]
-                if not top:
+                if not top or ctypes.string_at(base, 32) != obj.read_bytes()[off + top[0][0]:off + top[0][0] + 32]:
                     continue
                 start = base - top[0][0]
-                if ctypes.string_at(base, 32) != obj.read_bytes()[off + top[0][0]:off + top[0][0] + 32]:
-                    continue
                 for o, size, name, _sym in fns:
-                    spans.append((start + o, start + o + size, name))
-                    objs[name] = objs.get(name) or (obj, o, size, start + o)
+                    spans.append((start + o, start + o + size, name, (obj, o, size, start + o)))
                 break
     if not spans:
         print("kernel_perf: the kernel's cache files were not found or do not match the loaded code",
               file=sys.stderr)
         return 2
+    spans.sort()
     data = tmp / "perf.data"
     rec_p = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", "10000", "-p", str(os.getpid()),
                               "-o", str(data)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -231,7 +240,7 @@ def main(argv=None) -> int:
     script = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip,dso"], capture_output=True,
                             text=True).stdout
     by_part: collections.Counter = collections.Counter()
-    by_fn: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+    by_fn: dict[tuple, collections.Counter] = collections.defaultdict(collections.Counter)   # by copy
     for line in script.splitlines():
         f = line.split()
         if not f:
@@ -241,10 +250,10 @@ def main(argv=None) -> int:
         except ValueError:
             continue
         dso = f[1] if len(f) > 1 else ""
-        name = owner(ip, spans)
-        if name is not None:
-            by_part[name] += 1
-            by_fn[name][ip - objs[name][3]] += 1
+        span = owner(ip, spans)
+        if span is not None:
+            by_part[span[2]] += 1
+            by_fn[span[3]][ip - span[3][3]] += 1
         elif "libmvec" in dso:
             by_part["glibc's vector maths (libmvec)"] += 1
         elif "kernel.kallsyms" in dso:
@@ -264,12 +273,14 @@ def main(argv=None) -> int:
     for name, n in by_part.most_common():
         print(f"  {name:40s} {100 * n / total:5.1f} %")
     for name, n in by_part.most_common(3):
-        if name not in objs:
+        copies = [key for key in by_fn if any(sp[2] == name and sp[3] is key for sp in spans)]
+        if not copies:
             continue
-        obj, o, size, _start = objs[name]
+        key = max(copies, key=lambda c: sum(by_fn[c].values()))   # its copy that ran
+        obj, o, size, _start = key
         print(f"  {name}: its hottest windows of {WINDOW} instructions (offset, share of all samples, "
               f"packed ymm / scalar sd instructions)")
-        for off, hits, packed, scalar in windows(obj, o, size, by_fn[name])[:args.windows]:
+        for off, hits, packed, scalar in windows(obj, o, size, by_fn[key])[:args.windows]:
             if hits:
                 print(f"    +{off:#07x} {100 * hits / total:5.1f} %   {packed:3d} packed {scalar:3d} scalar")
     shutil.rmtree(tmp, ignore_errors=True)

@@ -36,8 +36,9 @@ def test_symbols_are_shortened_to_module_and_function():
 
 
 def test_an_address_belongs_to_the_span_that_holds_it():
-    spans = [(100, 200, "a"), (200, 260, "b")]
-    assert [kernel_perf.owner(ip, spans) for ip in (99, 100, 199, 200, 259, 260)] == [None, "a", "a", "b", "b", None]
+    spans = [(100, 200, "a", 1), (200, 260, "b", 2), (300, 310, "a", 3)]   # "a" twice: two copies
+    got = [kernel_perf.owner(ip, spans) for ip in (99, 100, 199, 200, 259, 260, 305, 310)]
+    assert [None if g is None else g[3] for g in got] == [None, 1, 1, 2, 2, None, 3, None]
 
 
 def _perf_works() -> bool:
@@ -54,7 +55,11 @@ def _perf_works() -> bool:
 @pytest.mark.skipif(not _perf_works(), reason="needs perf (cpu-clock), readelf and objdump")
 def test_the_samples_fall_in_the_kernels_compiled_functions(capsys):
     """Sampled for half a second, the block's time is in its compiled stages (RK4's later stages
-    most of all) and its bookkeeping, each with its hottest windows of instructions."""
+    most of all) and its bookkeeping, each with its hottest windows of instructions; also where
+    the process called a stage on its own first (its own library, whose copy the block's calls
+    then run: how the first version of the script missed them in the full test run)."""
+    from test_batch_lanes import DIAG_NONE, _block, _states
+    _block(_states()[:3], DIAG_NONE)   # kernel.eval_block_stage called alone, as that test does
     import numba
     threads = numba.get_num_threads()
     assert kernel_perf.main(["--seconds", "0.5", "--windows", "2", "--steps", "300"]) == 0
