@@ -200,9 +200,15 @@ def main(argv=None) -> int:
                    if isinstance(d, CPUDispatcher) and d.overloads}
     for disp in dispatchers.values():
         module = disp.py_func.__module__.rsplit(".", 1)[-1]
-        files = sorted(Path(disp._cache._cache_path).glob(f"{module}.{disp.py_func.__name__}-*.nbc"))
+        cache_path = getattr(disp._cache, "_cache_path", None)   # (None: not cached)
+        if cache_path is None:
+            continue
+        files = sorted(Path(cache_path).glob(f"{module}.{disp.py_func.__name__}-*.nbc"))
         for cres in disp.overloads.values():
-            base = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+            try:
+                base = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+            except Exception:   # (a library without that symbol: nothing to read in it)
+                continue
             for nbc in files:
                 obj = tmp / f"{module}.{nbc.stem}.o"
                 try:
