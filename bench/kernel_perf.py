@@ -247,6 +247,7 @@ def main(argv=None) -> int:
                             text=True).stdout
     by_part: collections.Counter = collections.Counter()
     by_fn: dict[tuple, collections.Counter] = collections.defaultdict(collections.Counter)   # by copy
+    name_of: dict[tuple, str] = {}
     for line in script.splitlines():
         f = line.split()
         if not f:
@@ -260,6 +261,7 @@ def main(argv=None) -> int:
         if span is not None:
             by_part[span[2]] += 1
             by_fn[span[3]][ip - span[3][3]] += 1
+            name_of[span[3]] = span[2]
         elif "libmvec" in dso:
             by_part["glibc's vector maths (libmvec)"] += 1
         elif "kernel.kallsyms" in dso:
@@ -279,7 +281,7 @@ def main(argv=None) -> int:
     for name, n in by_part.most_common():
         print(f"  {name:40s} {100 * n / total:5.1f} %")
     for name, n in by_part.most_common(3):
-        copies = [key for key in by_fn if any(sp[2] == name and sp[3] is key for sp in spans)]
+        copies = [key for key in by_fn if name_of[key] == name]
         if not copies:
             continue
         key = max(copies, key=lambda c: sum(by_fn[c].values()))   # its copy that ran

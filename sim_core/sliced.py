@@ -144,12 +144,12 @@ def run_batch_sliced(X, step0, n_steps, dt, B, S, P, U, flags_prev, rec_every, r
                 nrec[w] = sl_out[w, 2]
                 left[w] = np.where(sl_out[w, 1] == ix.STOP_DONE, left[w] - done, 0)   # a stop ends it
                 rest = left[blocks[b]]
-                through = int(rest.max()) == 0   # (read here: once free, another thread may take it)
+                most = int(rest.max())   # (kept here: once free, another thread may take the block)
                 with cond:
-                    longest[b] = int(rest.max())
+                    longest[b] = most
                     busy[b] = False
                     cond.notify_all()
-                if through and on_block_done is not None:   # the block's aircraft are through this call
+                if most == 0 and on_block_done is not None:   # the block's aircraft are through this call
                     on_block_done(blocks[b])
             except BaseException as exc:   # handed to the caller; the other threads stop
                 with cond:

@@ -318,9 +318,8 @@ def test_the_single_derivative_refuses_arrays_it_would_misread():
 
 def _isa_interval(alt_m):
     """The ISA table's interval that ``atmosphere.isa_density`` evaluates at ``alt_m``."""
-    from sim_core.physics import atmosphere as atm
-    h = min(max(alt_m, atm.ALT_MIN_M), atm.ALT_MAX_M)
-    return min(atm.ISA_LAST, max(0, int((h - atm.ALT_MIN_M) / atm.ISA_STEP_M)))
+    from sim_core.physics.atmosphere import ISA_LAST, isa_clamp, isa_position
+    return min(ISA_LAST, max(0, int(isa_position(isa_clamp(alt_m)))))
 
 
 @MODES
