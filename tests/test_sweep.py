@@ -97,9 +97,10 @@ def test_events_kept_by_the_kernel_give_the_same_files_as_stopping_there(tmp_pat
 
 
 def test_metrics_only_equals_the_full_sweep_across_relaunches(tmp_path, monkeypatch):
-    """A metrics-only sweep takes its metrics' columns of all variants' rows of a launch at once
-    (``sweep._scan_rows``, block by block as the kernel's threads finish them): with a kernel that stops at every contact event (a buffer
-    of 0: relaunches within a chunk, so a variant's rows of a launch start part-way) and variants
+    """A metrics-only sweep takes its metrics' columns of every variant's rows of a launch
+    (``sweep._scan_rows``, block by block as the kernel's threads finish them): with a kernel
+    that stops at every contact event (a buffer of 0: relaunches within a chunk, so a variant's
+    rows of a launch start part-way) and variants
     that end in different chunks, its metrics.csv is the full sweep's byte for byte."""
     import sim_core.sweep as sweep_mod
     monkeypatch.setattr(sweep_mod, "EVENT_BUFFER", 0)
@@ -429,7 +430,7 @@ def _scan(rec, which, first, last, X, interval_s, bound, sources):
     return near[which], small[which], cols[which]
 
 
-def test_scan_launch_takes_the_columns_and_flags_the_variants_with_rows_out_of_range():
+def test_scan_rows_takes_the_columns_and_flags_the_variants_with_rows_out_of_range():
     """``sweep._scan_rows``: the metrics' columns (and the Euler angles, from unit and non-unit
     quaternions) of every variant's rows of a launch, equal bit for bit to
     ``telemetry.table_columns`` of those rows alone, and for each variant whether all of its
