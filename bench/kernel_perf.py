@@ -15,9 +15,10 @@ attributes the samples:
 - to glibc's vector maths (``libmvec``), the C library, the operating system's kernel and the
   rest;
 - and, within the hottest functions, to windows of 48 instructions, with the count of packed
-  (4-lane ``ymm``) and scalar (``sd``) floating-point instructions in each: a hot window of
-  scalar instructions is a loop over lanes that did not vectorise (docs/speed.md, twenty-first
-  round: the density and ``angles_finish`` loops, some 8 % of a stage, found so).
+  (8-lane ``zmm`` with AVX-512, 4-lane ``ymm``) and scalar (``sd``) floating-point instructions
+  in each: a hot window of scalar instructions is a loop over lanes that did not vectorise
+  (docs/speed.md, twenty-first round: the density and ``angles_finish`` loops, some 8 % of a
+  stage, found so).
 
 It needs ``perf`` (the kernel's software clock event is enough; a virtual machine without
 hardware counters will do) and binutils' ``readelf`` and ``objdump``.
@@ -121,7 +122,8 @@ def owner(ip: int, spans: list[tuple]) -> tuple | None:
 
 def windows(obj: Path, offset: int, size: int, hits: collections.Counter) -> list[tuple[int, int, int, int]]:
     """The function at ``offset`` (``size`` bytes) of ``obj``'s code section in windows of
-    ``WINDOW`` instructions: (first offset, samples, packed ymm instructions, scalar sd ones),
+    ``WINDOW`` instructions: (first offset, samples, then ``fp_widths``' counts: packed zmm,
+    packed ymm and scalar sd instructions),
     the most sampled first; ``hits`` counts samples by offset from the function's start."""
     dis = subprocess.run(["objdump", "-d", "--no-show-raw-insn", "--start-address", hex(offset),
                           "--stop-address", hex(offset + size), str(obj)],
@@ -135,10 +137,25 @@ def windows(obj: Path, offset: int, size: int, hits: collections.Counter) -> lis
     for i in range(0, len(ins), WINDOW):
         seg = ins[i:i + WINDOW]
         n = sum(hits.get(o, 0) for o, _op, _args in seg)
-        packed = sum(1 for _o, op, args in seg if op.startswith("v") and op.endswith("pd") and "ymm" in args)
-        scalar = sum(1 for _o, op, _args in seg if op.startswith("v") and op.endswith("sd"))
-        out.append((seg[0][0], n, packed, scalar))
+        out.append((seg[0][0], n, *fp_widths(seg)))
     return sorted(out, key=lambda w: -w[1])
+
+
+def fp_widths(seg: list[tuple[int, str, str]]) -> tuple[int, int, int]:
+    """The double-precision floating-point instructions among ``seg`` (objdump's (offset,
+    mnemonic, operands)): packed on 8 lanes (``zmm``, AVX-512), packed on 4 (``ymm``), scalar
+    (``sd``). A processor with AVX-512 runs the same loops on ``zmm`` registers (docs/speed.md,
+    twenty-second round)."""
+    zmm = ymm = scalar = 0
+    for _o, op, args in seg:
+        if not op.startswith("v"):
+            continue
+        if op.endswith("pd"):
+            zmm += "zmm" in args
+            ymm += "zmm" not in args and "ymm" in args
+        elif op.endswith("sd"):
+            scalar += 1
+    return zmm, ymm, scalar
 
 
 def launch_args(which: int) -> list:
@@ -287,10 +304,10 @@ def main(argv=None) -> int:
         key = max(copies, key=lambda c: sum(by_fn[c].values()))   # its copy that ran
         obj, o, size, _start = key
         print(f"  {name}: its hottest windows of {WINDOW} instructions (offset, share of all samples, "
-              f"packed ymm / scalar sd instructions)")
-        for off, hits, packed, scalar in windows(obj, o, size, by_fn[key])[:args.windows]:
+              f"packed 8-lane zmm / 4-lane ymm / scalar sd instructions)")
+        for off, hits, zmm, ymm, scalar in windows(obj, o, size, by_fn[key])[:args.windows]:
             if hits:
-                print(f"    +{off:#07x} {100 * hits / total:5.1f} %   {packed:3d} packed {scalar:3d} scalar")
+                print(f"    +{off:#07x} {100 * hits / total:5.1f} %   {zmm:3d} zmm {ymm:3d} ymm {scalar:3d} scalar")
     shutil.rmtree(tmp, ignore_errors=True)
     return 0
 

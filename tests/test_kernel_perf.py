@@ -41,6 +41,24 @@ def test_an_address_belongs_to_the_span_that_holds_it():
     assert [None if g is None else g[3] for g in got] == [None, 1, 1, 2, 2, None, 3, None]
 
 
+def test_fp_widths_counts_each_vector_width_apart():
+    """Packed doubles on zmm (AVX-512) and on ymm counted apart, scalar doubles too; moves,
+    integer and single-precision instructions not at all (the first version counted ymm only, so
+    an AVX-512 processor's vectorised loops showed 0 packed)."""
+    seg = [(0, "vfmadd231pd", "%zmm1,%zmm2,%zmm3"),
+           (6, "vmulpd", "0x40(%rax),%zmm4,%zmm5"),
+           (12, "vaddpd", "%ymm0,%ymm1,%ymm2"),
+           (16, "vmulpd", "%xmm0,%xmm1,%xmm2"),        # 2 lanes: neither zmm nor ymm
+           (20, "vmulsd", "%xmm0,%xmm1,%xmm2"),
+           (24, "vfmadd213sd", "(%rdx),%xmm3,%xmm4"),
+           (30, "vmovupd", "%zmm0,(%rax)"),             # a packed move is counted as packed
+           (36, "vpaddq", "%zmm0,%zmm1,%zmm2"),         # integer: not a double
+           (42, "vmulps", "%zmm0,%zmm1,%zmm2"),         # single precision
+           (48, "addsd", "%xmm0,%xmm1"),                # SSE, not VEX-encoded
+           (52, "mov", "%rax,%rbx")]
+    assert kernel_perf.fp_widths(seg) == (3, 1, 2)
+
+
 def _perf_works() -> bool:
     if not all(shutil.which(t) for t in ("perf", "readelf", "objdump")):
         return False
