@@ -182,37 +182,18 @@ def launch_args(which: int) -> list:
     return calls[which]
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--launch", type=int, default=2)
-    ap.add_argument("--steps", type=int, default=2000, help="steps of the block per run")
-    ap.add_argument("--seconds", type=float, default=3.0, help="how long to sample")
-    ap.add_argument("--windows", type=int, default=8, help="hottest windows shown per function")
-    args = ap.parse_args(argv)
-    for tool in ("perf", "readelf", "objdump"):
-        if shutil.which(tool) is None:
-            print(f"kernel_perf: needs {tool} (not found)", file=sys.stderr)
-            return 2
-    from sim_core.physics import kernel
-    a = launch_args(args.launch)
-    rec, evs = a[10].copy(), (a[14].copy(), a[15].copy(), a[16].copy())
-    lanes = np.arange(min(kernel.BATCH_BLOCK, a[0].shape[0]))
-    n_steps = np.minimum(a[2], args.steps)
+def loaded_spans(tmp: Path) -> list[tuple[int, int, str, tuple]]:
+    """(start, end, short name, (object, offset, size, start)) of every function of every
+    loaded library of the physics, sorted by address, its object files written into ``tmp``.
 
-    def run():
-        kernel._batch_block(a[0].copy(), a[1], n_steps, a[3], a[4], a[5], a[6], a[7], a[8].copy(), a[9], rec,
-                            a[11], a[12].copy(), a[13].copy(), lanes, evs[0], evs[1], evs[2], a[17].copy())
-
-    run()   # loads every library the block's code calls
-    # every kernel library loaded in this process: each compiled function of the physics that
-    # has been called has a library of its own, holding copies of what it calls, and a call
-    # runs whichever copy the process loaded first (a test that called eval_block_stage alone
-    # has one), so all of them are read: each dispatcher's cache file, whose object code must be
-    # what this process runs (the first bytes of its entry point)
+    Each compiled function of the physics that has been called has a library of its own, holding
+    copies of what it calls, and a call runs whichever copy the process loaded first (a test
+    that called eval_block_stage alone has one), so all of them are read: each dispatcher's
+    cache file, whose object code must be what this process runs (the first bytes of its entry
+    point)."""
     from numba.core.registry import CPUDispatcher
-    from sim_core.physics import aero, atmosphere, gear, structure
+    from sim_core.physics import aero, atmosphere, gear, kernel, structure
     spans: list[tuple[int, int, str, tuple]] = []
-    tmp = Path(tempfile.mkdtemp(prefix="kernel_perf_"))
     dispatchers = {id(d): d for mod in (kernel, gear, aero, atmosphere, structure) for d in vars(mod).values()
                    if isinstance(d, CPUDispatcher) and d.overloads}
     for disp in dispatchers.values():
@@ -241,27 +222,37 @@ def main(argv=None) -> int:
                 for o, size, name, _sym in fns:
                     spans.append((start + o, start + o + size, name, (obj, o, size, start + o)))
                 break
-    if not spans:
-        print("kernel_perf: the kernel's cache files were not found or do not match the loaded code",
-              file=sys.stderr)
-        return 2
-    spans.sort()
+    return sorted(spans)
+
+
+def sample(run, seconds: float, tmp: Path) -> tuple[int, float, str] | None:
+    """``run()`` called again and again for ``seconds`` under ``perf record`` (this process):
+    (calls, their wall time [s], ``perf script``'s lines of address and object), or None with
+    the reason printed if perf failed."""
     data = tmp / "perf.data"
     rec_p = subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", "10000", "-p", str(os.getpid()),
                               "-o", str(data)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     time.sleep(0.5)
     t0 = time.perf_counter()
     n_runs = 0
-    while time.perf_counter() - t0 < args.seconds:
+    while time.perf_counter() - t0 < seconds:
         run()
         n_runs += 1
+    wall = time.perf_counter() - t0
     rec_p.send_signal(2)
     _out, err = rec_p.communicate()
     if rec_p.returncode not in (0, -2) or not data.exists():
         print(f"kernel_perf: perf record failed: {err.decode(errors='replace').strip()}", file=sys.stderr)
-        return 2
+        return None
     script = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip,dso"], capture_output=True,
                             text=True).stdout
+    return n_runs, wall, script
+
+
+def attribute(script: str, spans: list[tuple]) -> tuple[collections.Counter, dict, dict]:
+    """The samples of ``perf script``'s output by part (compiled function, libmvec, the C
+    library, the operating system, the rest), and by copy of a compiled function and offset in
+    it, with each copy's name."""
     by_part: collections.Counter = collections.Counter()
     by_fn: dict[tuple, collections.Counter] = collections.defaultdict(collections.Counter)   # by copy
     name_of: dict[tuple, str] = {}
@@ -287,28 +278,97 @@ def main(argv=None) -> int:
             by_part["the C library"] += 1
         else:
             by_part["the rest (Python, numpy, other code)"] += 1
-    total = sum(by_part.values())
-    if total == 0:
-        print("kernel_perf: no samples", file=sys.stderr)
-        return 2
-    lane_steps = n_runs * lanes.size * int(n_steps[lanes].max())
-    print(f"the sweep's launch {args.launch}, its first block ({lanes.size} lanes), {n_runs} runs of "
-          f"{int(n_steps[lanes].max())} steps, {total} samples ({time.perf_counter() - t0:.1f} s, "
-          f"{(time.perf_counter() - t0) / lane_steps * 1e9:.0f} ns a lane-step with perf running):")
-    for name, n in by_part.most_common():
-        print(f"  {name:40s} {100 * n / total:5.1f} %")
-    for name, n in by_part.most_common(3):
-        copies = [key for key in by_fn if name_of[key] == name]
-        if not copies:
-            continue
-        key = max(copies, key=lambda c: sum(by_fn[c].values()))   # its copy that ran
-        obj, o, size, _start = key
-        print(f"  {name}: its hottest windows of {WINDOW} instructions (offset, share of all samples, "
-              f"packed 8-lane zmm / 4-lane ymm / scalar sd instructions)")
-        for off, hits, zmm, ymm, scalar in windows(obj, o, size, by_fn[key])[:args.windows]:
-            if hits:
-                print(f"    +{off:#07x} {100 * hits / total:5.1f} %   {zmm:3d} zmm {ymm:3d} ymm {scalar:3d} scalar")
-    shutil.rmtree(tmp, ignore_errors=True)
+    return by_part, by_fn, name_of
+
+
+def block_run(launch: int, steps: int):
+    """The first block of the metrics-only sweep's launch ``launch`` (``kernel._batch_block``,
+    up to ``steps`` steps), as a function to call again and again, and its lane-steps a call."""
+    from sim_core.physics import kernel
+    a = launch_args(launch)
+    rec, evs = a[10].copy(), (a[14].copy(), a[15].copy(), a[16].copy())
+    lanes = np.arange(min(kernel.BATCH_BLOCK, a[0].shape[0]))
+    n_steps = np.minimum(a[2], steps)
+
+    def run():
+        kernel._batch_block(a[0].copy(), a[1], n_steps, a[3], a[4], a[5], a[6], a[7], a[8].copy(), a[9], rec,
+                            a[11], a[12].copy(), a[13].copy(), lanes, evs[0], evs[1], evs[2], a[17].copy())
+
+    n = int(n_steps[lanes].max())
+    return run, lanes.size * n, (f"the sweep's launch {launch}, its first block ({lanes.size} lanes), "
+                                 f"{n} steps a run"), "a lane-step"
+
+
+def single_run(steps: int):
+    """One aircraft (``bench_physics.py``'s half-thrust roll, past its first touchdown, rows at
+    100 Hz) advanced by ``kernel.run_aircraft`` for ``steps`` steps, as a function to call again
+    and again from the same state, and its steps a call."""
+    from sim_core.physics import kernel
+    from sim_core.scenario import load_scenario
+    from sim_core.simulation import Simulation
+    sim = Simulation(load_scenario(ROOT / "assets" / "scenarios" / "half_thrust.toml"))
+    sim.advance(100)   # past the first touchdown event
+    every = sim.scenario.record_every
+    rec = np.empty((steps // every + 2, kernel.record_width(len(sim.strut_names))))
+    peaks = np.zeros((len(sim.strut_names), 2))
+
+    def run():
+        done, reason, _n = kernel.run_aircraft(sim.x.copy(), sim.step, steps, sim.dt, sim.B, sim.S, sim.P, sim.U,
+                                               sim.flags, every, rec, 0, peaks, 0, 0.0, 0.0)
+        if done != steps:
+            raise RuntimeError(f"the aircraft stopped after {done} of {steps} steps (reason {reason})")
+
+    return run, steps, f"one aircraft (half_thrust.toml, rows every {every} steps), {steps} steps a run", "a step"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--launch", type=int, default=2)
+    ap.add_argument("--steps", type=int, default=2000, help="steps of the block (or aircraft) per run")
+    ap.add_argument("--seconds", type=float, default=3.0, help="how long to sample")
+    ap.add_argument("--windows", type=int, default=8, help="hottest windows shown per function")
+    ap.add_argument("--single", action="store_true",
+                    help="sample the single aircraft's step (kernel.run_aircraft) instead of a batch block")
+    args = ap.parse_args(argv)
+    for tool in ("perf", "readelf", "objdump"):
+        if shutil.which(tool) is None:
+            print(f"kernel_perf: needs {tool} (not found)", file=sys.stderr)
+            return 2
+    run, per_run, what, unit = single_run(args.steps) if args.single else block_run(args.launch, args.steps)
+    run()   # loads every library the code calls
+    tmp = Path(tempfile.mkdtemp(prefix="kernel_perf_"))
+    try:
+        spans = loaded_spans(tmp)
+        if not spans:
+            print("kernel_perf: the kernel's cache files were not found or do not match the loaded code",
+                  file=sys.stderr)
+            return 2
+        got = sample(run, args.seconds, tmp)
+        if got is None:
+            return 2
+        n_runs, wall, script = got
+        by_part, by_fn, name_of = attribute(script, spans)
+        total = sum(by_part.values())
+        if total == 0:
+            print("kernel_perf: no samples", file=sys.stderr)
+            return 2
+        print(f"{what}, {n_runs} runs, {total} samples ({wall:.1f} s, "
+              f"{wall / (n_runs * per_run) * 1e9:.0f} ns {unit} with perf running):")
+        for name, n in by_part.most_common():
+            print(f"  {name:40s} {100 * n / total:5.1f} %")
+        for name, n in by_part.most_common(3):
+            copies = [key for key in by_fn if name_of[key] == name]
+            if not copies:
+                continue
+            key = max(copies, key=lambda c: sum(by_fn[c].values()))   # its copy that ran
+            obj, o, size, _start = key
+            print(f"  {name}: its hottest windows of {WINDOW} instructions (offset, share of all samples, "
+                  f"packed 8-lane zmm / 4-lane ymm / scalar sd instructions)")
+            for off, hits, zmm, ymm, scalar in windows(obj, o, size, by_fn[key])[:args.windows]:
+                if hits:
+                    print(f"    +{off:#07x} {100 * hits / total:5.1f} %   {zmm:3d} zmm {ymm:3d} ymm {scalar:3d} scalar")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return 0
 
 
