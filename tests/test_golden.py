@@ -3,9 +3,10 @@ station/simulation seam was refactored (tests/data/golden_hashes.json). Refactor
 driver, the recorder or the failure path must keep these bytes. A run may also give one of the
 ``alternates`` listed for it: the same code's bytes on another processor (the file's
 ``_alternates_note`` says which and why). A ``processor_dependent`` run that matches nothing
-on a processor unlike the one the pins were made on (``pinned_on``: AVX-512 or not, which
-decides OpenBLAS's kernels) is skipped here, saying so; tests/test_golden_tolerance.py checks
-it there. The pins were made with glibc's vector maths in the kernels (``pinned_on``'s
+on a processor unlike the one the pins were made on (``pinned_on``: the kernels OpenBLAS chose
+there, ``openblas_core``, which decide those runs' linear algebra; where that name cannot be
+read, AVX-512 or not) is skipped here, saying so; tests/test_golden_tolerance.py checks it
+there. The pins were made with glibc's vector maths in the kernels (``pinned_on``'s
 ``backend``, sim_core/physics/mvec.py); where the kernels fall back to libm, a run that
 matches nothing is skipped the same way."""
 from __future__ import annotations
@@ -35,7 +36,37 @@ def has_avx512f() -> bool:
     return bool(features.get("AVX512F", False))
 
 
+def openblas_core() -> str | None:
+    """The kernels numpy's OpenBLAS chose for this processor (``openblas_get_corename``, e.g.
+    "Haswell", "SkylakeX"), or None where it cannot be asked."""
+    import ctypes
+    import glob
+    import os
+
+    import numpy as np
+    libs = glob.glob(os.path.join(os.path.dirname(np.__file__) + ".libs", "*openblas*"))
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename", "openblas_get_corename64_",
+                     "openblas_get_corename"):
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                fn.restype = ctypes.c_char_p
+                core = fn()
+                return core.decode() if core else None
+    return None
+
+
 def same_processor_kind() -> bool:
+    """Whether OpenBLAS runs the kernels here that it ran where the pins were made: by their
+    name where both are known (an AMD EPYC with AVX-512 still gets the Haswell kernels of one
+    without), else by AVX-512 or not."""
+    core = openblas_core()
+    if core is not None and PINNED_ON.get("openblas_core"):
+        return core == PINNED_ON["openblas_core"]
     return "avx512f" not in PINNED_ON or PINNED_ON["avx512f"] == has_avx512f()
 
 
@@ -70,4 +101,7 @@ def test_only_the_runs_named_processor_dependent_may_be_skipped():
     assert PROCESSOR_DEPENDENT <= set(test_golden_tolerance.NAMES)
     assert isinstance(PINNED_ON.get("avx512f"), bool) and PINNED_ON.get("processor")
     assert isinstance(has_avx512f(), bool)
+    assert PINNED_ON.get("openblas_core"), "the pins name the OpenBLAS kernels they were made with"
+    core = openblas_core()
+    assert core is None or (isinstance(core, str) and core.strip()), core
     assert PINNED_ON.get("backend") in ("libmvec", "libm")
