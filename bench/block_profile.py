@@ -10,7 +10,7 @@ aircraft in one block, one thread). The parts are:
 
 - kinematics: L_EB, earth velocity, ground and air speed (``body_kinematics``);
 - the density and the flow angles (``block_angles``: ``isa_density``, ``aero_angles``' parts, its
-  two atan2 and exp four lanes per call of glibc's vector maths);
+  atan2, asin and exp four lanes per call of glibc's vector maths);
 - airframe forces: coefficients, thrust, gravity (``airframe_forces``);
 - each strut's turning angle and oleo-pneumatic force (``block_strut_inputs``: ``strut_turn`` and
   ``oleo_pneumatic`` where they need a transcendental function);

@@ -6,7 +6,7 @@ the whole derivative and the whole step (``run_aircraft``, with and without reco
 record rate) are timed the same way, and the rest follows by difference:
 
 - rotations and kinematics: L_EB, earth velocity, ground and air speed;
-- aerodynamics: ISA density, angles (two atan2 in one call, exp), coefficients, thrust, gravity;
+- aerodynamics: ISA density, angles (atan2, asin, exp, sin, cos), coefficients, thrust, gravity;
 - gear: each strut's turning angle and its forces and state derivatives;
 - structure points: the bound that skips them, or all of them when it does not;
 - rigid body, sums, flags and diagnostics: one derivative with what the step reads

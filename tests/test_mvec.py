@@ -16,27 +16,26 @@ import pytest
 from numba import njit
 
 from sim_core.physics import mvec
-from sim_core.physics.mvec import atan2_1, atan2_2, atan2_4, exp_1, exp_4
+from sim_core.physics.mvec import asin_1, asin_4, atan2_1, atan2_4, exp_1, exp_4
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @njit
-def _one_each(Y, X, Y2, X2, E, out):
+def _one_each(Y, X, A, E, out):
     for i in range(Y.shape[0]):
         out[0, i] = atan2_1(Y[i], X[i])
-        out[1, i], out[2, i] = atan2_2(Y[i], X[i], Y2[i], X2[i])   # two pairs in one call
-        out[3, i] = atan2_1(Y2[i], X2[i])
-        out[4, i] = exp_1(E[i])
+        out[1, i] = asin_1(A[i])
+        out[2, i] = exp_1(E[i])
 
 
 @njit
 def _four_each(W, n):
-    # rows: 0 y, 1 x, 2 the second atan2's y, 3 its x, 4 exp's input; 5-7 the results
+    # rows: 0 y, 1 x, 2 asin's input, 3 exp's input; 4-6 the results
     for k in range(0, n, 4):
-        atan2_4(W, 5, 0, 1, k)
-        atan2_4(W, 6, 2, 3, k)
-        exp_4(W, 7, 4, k)
+        atan2_4(W, 4, 0, 1, k)
+        asin_4(W, 5, 2, k)
+        exp_4(W, 6, 3, k)
 
 
 SPECIAL = [0.0, -0.0, 1.0, -1.0, math.inf, -math.inf, math.nan, 5e-324, -5e-324, 2.2250738585072014e-308,
@@ -45,24 +44,20 @@ SPECIAL = [0.0, -0.0, 1.0, -1.0, math.inf, -math.inf, math.nan, 5e-324, -5e-324,
 
 
 def _inputs(n_random=4000, seed=7):
-    """Random values in the ranges the physics uses and beyond, then every pair of special values:
-    (y, x) for alpha's atan2, (y2, x2) for beta's (x2 = |(ua, wa)| >= 0 in the physics; negative
-    ones here too), exp's input."""
+    """Random values in the ranges the physics uses and beyond, then every pair of special values."""
     rng = np.random.default_rng(seed)
     y = np.concatenate([rng.normal(0.0, 5.0, n_random), rng.normal(0.0, 1e-3, n_random // 4)])
     x = np.concatenate([rng.normal(30.0, 40.0, n_random), rng.normal(0.0, 1e-3, n_random // 4)])
-    y2 = np.concatenate([rng.normal(0.0, 3.0, n_random), rng.normal(0.0, 1e-6, n_random // 4)])
-    x2 = np.concatenate([np.abs(rng.normal(40.0, 30.0, n_random)), rng.normal(0.0, 1e-3, n_random // 4)])
+    a = np.concatenate([rng.uniform(-1.0, 1.0, n_random), rng.uniform(-1.2, 1.2, n_random // 4)])
     e = np.concatenate([rng.uniform(-40.0, 20.0, n_random), rng.uniform(-800.0, 800.0, n_random // 4)])
     sp = np.array(SPECIAL)
     sy, sx = np.meshgrid(sp, sp)
     y, x = np.concatenate([y, sy.ravel()]), np.concatenate([x, sx.ravel()])
     m = len(y)
-    y2 = np.resize(np.concatenate([y2, sx.ravel()]), m)   # the special pairs again, turned about
-    x2 = np.resize(np.concatenate([x2, sy.ravel()]), m)
+    a = np.resize(np.concatenate([a, sp]), m)
     e = np.resize(np.concatenate([e, sp]), m)
     n = m - m % 4
-    return y[:n], x[:n], y2[:n], x2[:n], e[:n]
+    return y[:n], x[:n], a[:n], e[:n]
 
 
 def _bits_equal(p, q):
@@ -70,22 +65,17 @@ def _bits_equal(p, q):
 
 
 def test_a_value_gets_the_same_bits_alone_and_in_any_four_lanes():
-    """atan2 of one pair, of two pairs in one call (``atan2_2``: the single aircraft's alpha and
-    beta) and of four lanes, and exp of one value and of four lanes: the same bits for a value
-    whatever it shares a call with."""
-    y, x, y2, x2, e = _inputs()
+    y, x, a, e = _inputs()
     n = len(y)
-    one = np.empty((5, n))
-    _one_each(y, x, y2, x2, e, one)
-    assert _bits_equal(one[1], one[0]), "atan2_2's first result is not atan2_1's"
-    assert _bits_equal(one[2], one[3]), "atan2_2's second result is not atan2_1's"
+    one = np.empty((3, n))
+    _one_each(y, x, a, e, one)
     # the same values in the work array, and again shuffled, so every value meets other neighbours
     for perm in (np.arange(n), np.random.default_rng(3).permutation(n)):
-        W = np.zeros((8, n))
-        W[0], W[1], W[2], W[3], W[4] = y[perm], x[perm], y2[perm], x2[perm], e[perm]
+        W = np.zeros((7, n))
+        W[0], W[1], W[2], W[3] = y[perm], x[perm], a[perm], e[perm]
         _four_each(W, n)
-        for row, ref, name in ((5, 0, "atan2"), (6, 3, "atan2 (second pair)"), (7, 4, "exp")):
-            assert _bits_equal(W[row], one[ref][perm]), f"{name}: a lane's result depends on its neighbours"
+        for row, name in ((4, "atan2"), (5, "asin"), (6, "exp")):
+            assert _bits_equal(W[row], one[row - 4][perm]), f"{name}: a lane's result depends on its neighbours"
 
 
 def _ulps(got, want):
@@ -99,19 +89,19 @@ def _ulps(got, want):
 def _math(f, *args):
     try:
         return f(*args)
+    except ValueError:       # math.asin outside [-1, 1]
+        return math.nan
     except OverflowError:    # math.exp beyond 709.78
         return math.inf
 
 
 def test_results_stay_within_a_few_ulps_of_libm_with_its_special_values():
-    y, x, y2, x2, e = _inputs()
-    one = np.empty((5, len(y)))
-    _one_each(y, x, y2, x2, e, one)
-    ref = np.array([[_math(math.atan2, yi, xi) for yi, xi in zip(y, x)],
-                    [_math(math.atan2, yi, xi) for yi, xi in zip(y2, x2)],
+    y, x, a, e = _inputs()
+    one = np.empty((3, len(y)))
+    _one_each(y, x, a, e, one)
+    ref = np.array([[_math(math.atan2, yi, xi) for yi, xi in zip(y, x)], [_math(math.asin, ai) for ai in a],
                     [_math(math.exp, ei) for ei in e]])
-    one = one[[1, 2, 4]]   # atan2_2's two results, exp_1's
-    for row, name in enumerate(("atan2", "atan2 (second pair)", "exp")):
+    for row, name in enumerate(("atan2", "asin", "exp")):
         got, want = one[row], ref[row]
         assert np.array_equal(np.isnan(got), np.isnan(want)), f"{name}: NaN differs from libm's"
         assert np.array_equal(np.isinf(got), np.isinf(want)), f"{name}: inf differs from libm's"
@@ -130,31 +120,29 @@ import numpy as np
 from numba import njit
 from sim_core import numba_cache
 from sim_core.physics import mvec
-from sim_core.physics.mvec import atan2_1, atan2_2, atan2_4, exp_1, exp_4
+from sim_core.physics.mvec import asin_1, asin_4, atan2_1, atan2_4, exp_1, exp_4
 
 @njit
-def one(y, x, y2, x2, e):
-    return atan2_1(y, x), atan2_2(y, x, y2, x2), exp_1(e)
+def one(y, x, a, e):
+    return atan2_1(y, x), asin_1(a), exp_1(e)
 
 @njit
 def four(W):
-    atan2_4(W, 5, 0, 1, 0)
-    atan2_4(W, 6, 2, 3, 0)
-    exp_4(W, 7, 4, 0)
+    atan2_4(W, 4, 0, 1, 0)
+    asin_4(W, 5, 2, 0)
+    exp_4(W, 6, 3, 0)
 
-vals = [(0.3, -2.0, 0.25, 3.0, -1.5), (-1e-3, 4.0, -0.9, 0.0, 700.0), (2.0, 0.0, 1.0, 1e-3, -30.0),
-        (-0.0, -1.0, -1.0, 2.0, 0.1)]
-W = np.zeros((8, 4))
+vals = [(0.3, -2.0, 0.25, -1.5), (-1e-3, 4.0, -0.9, 700.0), (2.0, 0.0, 1.0, -30.0), (-0.0, -1.0, -1.0, 0.1)]
+W = np.zeros((7, 4))
 for k, v in enumerate(vals):
-    W[0:5, k] = v
+    W[0:4, k] = v
 four(W)
 same = True
-for k, (y, x, y2, x2, e) in enumerate(vals):
-    a1, (a2, b2), e1 = one(y, x, y2, x2, e)
-    got = (a1, a2, b2, e1)
-    want = (math.atan2(y, x), math.atan2(y, x), math.atan2(y2, x2), math.exp(e))
+for k, (y, x, a, e) in enumerate(vals):
+    got = one(y, x, a, e)
+    want = (math.atan2(y, x), math.asin(a), math.exp(e))
     same &= all(g == w and math.copysign(1, g) == math.copysign(1, w) for g, w in zip(got, want))
-    same &= all(W[5 + j, k] == w for j, w in enumerate((want[0], want[2], want[3])))
+    same &= all(W[4 + j, k] == want[j] for j in range(3))
 print(json.dumps({"backend": mvec.BACKEND, "same_as_libm": bool(same), "cache": numba.config.CACHE_DIR,
                   "key": numba_cache.physics_key()}))
 """
@@ -175,9 +163,8 @@ def test_the_fallback_gives_libms_own_bits_and_a_cache_folder_of_its_own(tmp_pat
 @pytest.mark.skipif(mvec.BACKEND != "libmvec", reason="glibc's vector maths is not in use here")
 def test_the_vector_library_is_really_called():
     """Not libm under another name: some of the random values come out different in the last bit."""
-    y, x, y2, x2, e = _inputs(n_random=2000)
-    one = np.empty((5, len(y)))
-    _one_each(y, x, y2, x2, e, one)
+    y, x, a, e = _inputs(n_random=2000)
+    one = np.empty((3, len(y)))
+    _one_each(y, x, a, e, one)
     ref = np.array([math.atan2(yi, xi) for yi, xi in zip(y[:2000], x[:2000])])
     assert np.any(one[0, :2000] != ref)
-    assert np.any(one[1, :2000] != ref)

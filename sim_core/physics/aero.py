@@ -18,7 +18,7 @@ from numba import njit
 
 from . import layout as ix
 from .fused import fma
-from .mvec import atan2_2, exp_1
+from .mvec import asin_1, atan2_1, exp_1
 
 # One aircraft ("lane" k) of parameter arrays with the aircraft last, B (N_BODY_PARAMS, K); see
 # gear.py. ``aero_angles`` holds the transcendental functions, ``aero_coeffs`` the arithmetic,
@@ -33,34 +33,33 @@ def aero_angles(B, k, ua, va, wa):
     0); without aerodynamics only V, alpha and beta are set. ``B`` carries the derived
     parameters (``layout.BD_*``).
 
-    The transcendental functions come from ``mvec`` (glibc's vector maths: alpha and beta in one
-    call here, exp in another); the batch kernel computes the same parts four lanes per call, in
-    the same order with the same inputs (``angle_inputs``, then the two atan2, ``blend_input``,
-    exp, ``angles_finish``), so a lane gives these bits.
+    The transcendental functions come from ``mvec`` (glibc's vector maths, one value at a time
+    here); the batch kernel computes the same parts four lanes per call, in the same order with
+    the same inputs (``angle_inputs``, then atan2 and asin, ``blend_input``, exp,
+    ``angles_finish``), so a lane gives these bits.
 
     Issue 17: sin and cos of alpha = atan2(wa, ua) are wa / h and ua / h with h = |(ua, wa)|,
     and e2 = exp(m (alpha + a0)) is exp(2 m a0) / e1 (e1 e2 = exp(2 m a0), a parameter): two
     trigonometric calls and one exponential fewer, results within a few ulps (the golden runs
     move by less than 1e-9 of each quantity's scale, tests/test_golden_tolerance.py). Where the
-    quotient could lose range (e1 near under- or overflow) e2 is computed directly. Beta is
-    atan2(va, h), which is asin(va / V) (V = |(h, va)|), so that alpha and beta share one call
-    of the four-lane atan2 (twenty-second round: libmvec's asin cost the single aircraft's step
-    more than its atan2 did)."""
-    V, hxz = angle_inputs(ua, va, wa)
+    quotient could lose range (e1 near under- or overflow) e2 is computed directly."""
+    V, sb = angle_inputs(ua, va, wa)
     if V < 1e-9:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    alpha, beta = atan2_2(wa, ua, va, hxz)
+    alpha = atan2_1(wa, ua)
+    beta = asin_1(sb)
     if B[ix.B_HAS_AERO, k] < 0.5:
         return V, alpha, beta, 0.0, 0.0, 0.0, 0.0
     e1 = exp_1(blend_input(B, k, alpha))
-    return angles_finish(B, k, ua, wa, V, hxz, alpha, beta, e1)
+    return angles_finish(B, k, ua, wa, V, alpha, beta, e1)
 
 
 @njit(**_LANE)
 def angle_inputs(ua, va, wa):
-    """(V, h = |(ua, wa)|): the airspeed, and the length of the airflow's x-z part, whose atan2
-    with va is beta."""
-    return math.sqrt(ua * ua + va * va + wa * wa), math.sqrt(ua * ua + wa * wa)
+    """(V, the clamped va / V whose asin is beta). For V below 1e-9 the quotient may be
+    anything (NaN at V = 0): the callers set every angle to 0 there."""
+    V = math.sqrt(ua * ua + va * va + wa * wa)
+    return V, min(1.0, max(-1.0, va / V))
 
 
 @njit(**_LANE)
@@ -70,10 +69,9 @@ def blend_input(B, k, alpha):
 
 
 @njit(**_LANE)
-def angles_finish(B, k, ua, wa, V, hxz, alpha, beta, e1):
-    """``aero_angles``' values from V, h = |(ua, wa)| (``angle_inputs``), alpha, beta and e1
-    (which may be anything where V is below 1e-9, or without aerodynamics: those cases are
-    chosen here)."""
+def angles_finish(B, k, ua, wa, V, alpha, beta, e1):
+    """``aero_angles``' values from V, alpha, beta and e1 (which may be anything where V is
+    below 1e-9, or without aerodynamics: those cases are chosen here)."""
     if V < 1e-9:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if B[ix.B_HAS_AERO, k] < 0.5:
@@ -83,6 +81,7 @@ def angles_finish(B, k, ua, wa, V, hxz, alpha, beta, e1):
         e2 = e12 / e1
     else:
         e2 = exp_1(B[ix.BD_INV_BLEND, k] * (alpha + B[ix.B_ALPHA_STALL, k]))
+    hxz = math.sqrt(ua * ua + wa * wa)
     if hxz > 0.0:
         inv = 1.0 / hxz
         sa = wa * inv

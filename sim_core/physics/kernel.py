@@ -26,12 +26,11 @@ vectorises those loops (4 lanes per AVX2 instruction here). Only aircraft with s
 a lane, and a block whose lanes have mostly stopped (events) hands the last few to the
 one-aircraft loop, so idle lanes cost little. ``plan_batch`` decides which aircraft run in
 blocks and which alone, and shares them out so that the cores finish together. The
-transcendental functions (``atan2``, ``exp``, ``sin``, ``cos``, ``pow``) sit in loops of
+transcendental functions (``atan2``, ``asin``, ``exp``, ``sin``, ``cos``, ``pow``) sit in loops of
 their own (``block_angles``, ``block_strut_inputs``), so the arithmetic loops have no calls; the
-flow angles' two ``atan2`` (alpha, and beta as atan2(va, |(ua, wa)|) since the twenty-second
-round) and ``exp`` come from glibc's vector maths, four lanes a call in the batch and alpha and
-beta in one call in the single aircraft, with the same bits either way (``mvec.py``, twelfth
-round). Both paths call the same physics functions in the same order with
+flow angles' ``atan2``, ``asin`` and ``exp`` come from glibc's vector maths, four lanes a call in
+the batch and one value a call in the single aircraft, with the same bits either way
+(``mvec.py``, twelfth round). Both paths call the same physics functions in the same order with
 the same operations, and nothing is compiled with fastmath, so a lane of the batch gives the
 bytes of the single aircraft (``tests/test_sweep.py``).
 
@@ -72,7 +71,7 @@ from .atmosphere import ISA_LAST, isa_clamp, isa_density, isa_polynomial, isa_po
 from .fused import dot3, fma, rk4_sum
 from .gear import (fold_cos, lane_views, oleo_pneumatic, steering_psi, strut_core, strut_runway, strut_turn,
                    struts_forces_at, turn_is_plain)
-from .mvec import atan2_2, atan2_4, exp_1, exp_4
+from .mvec import asin_1, asin_4, atan2_1, atan2_4, exp_1, exp_4
 from .rotations import dcm_values
 from .structure import structure_point
 from .views import f64_view, i64_view
@@ -695,7 +694,7 @@ W_G = 31                                          # 6: gear force and moment
 W_MASS, W_THRUST, W_PSI, W_CPSI, W_SPSI, W_FIMP, W_NTOUCH, W_WOW, W_SKIP = 37, 38, 39, 40, 41, 42, 43, 44, 45
 W_FPN = 46                                        # oleo-pneumatic strut force (gear.oleo_pneumatic)
 W_FOLD = 47                                       # a retracted wheel's fold (gear.fold_cos)
-W_HXZ, W_XE = 48, 49                              # |(ua, wa)| (beta's atan2 with va), exp's input (e1)
+W_SB, W_XE = 48, 49                               # the inputs of asin (beta) and exp (e1)
 W_PLAIN = 50                                      # 1: the strut's turn needs no call (gear.turn_is_plain)
 W_CALL = 51                                       # 1: the lane's angles need angles_finish's calls
 N_W = 52
@@ -897,13 +896,14 @@ def block_angles(W, B, m):
         for k in range(m):
             W[W_RHO, k] = isa_density(W[W_H, k])
     for k in range(m):
-        W[W_V, k], W[W_HXZ, k] = angle_inputs(W[W_UA, k], W[W_VA, k], W[W_WA, k])
+        W[W_V, k], W[W_SB, k] = angle_inputs(W[W_UA, k], W[W_VA, k], W[W_WA, k])
     m4 = m - m % 4
     for k in range(0, m4, 4):
         atan2_4(W, W_ALPHA, W_WA, W_UA, k)
-        atan2_4(W, W_BETA, W_VA, W_HXZ, k)
+        asin_4(W, W_BETA, W_SB, k)
     for k in range(m4, m):
-        W[W_ALPHA, k], W[W_BETA, k] = atan2_2(W[W_WA, k], W[W_UA, k], W[W_VA, k], W[W_HXZ, k])
+        W[W_ALPHA, k] = atan2_1(W[W_WA, k], W[W_UA, k])
+        W[W_BETA, k] = asin_1(W[W_SB, k])
     for k in range(m):
         W[W_XE, k] = blend_input(B, k, W[W_ALPHA, k])
     for k in range(0, m4, 4):
@@ -918,9 +918,10 @@ def block_angles(W, B, m):
     # each lane, so the same bits.
     for k in range(m):
         V, alpha, beta, e1 = W[W_V, k], W[W_ALPHA, k], W[W_BETA, k], W[W_E1, k]
-        ua, wa, hxz = W[W_UA, k], W[W_WA, k], W[W_HXZ, k]
+        ua, wa = W[W_UA, k], W[W_WA, k]
         e12 = B[ix.BD_E12, k]
         e2 = e12 / e1
+        hxz = math.sqrt(ua * ua + wa * wa)
         inv = 1.0 / hxz
         sa = wa * inv
         ca = ua * inv
@@ -939,8 +940,8 @@ def block_angles(W, B, m):
     for k in range(m):
         if W[W_CALL, k] > 0.5:
             (W[W_V, k], W[W_ALPHA, k], W[W_BETA, k], W[W_E1, k], W[W_E2, k], W[W_SA, k],
-             W[W_CA, k]) = angles_finish(B, k, W[W_UA, k], W[W_WA, k], W[W_V, k], W[W_HXZ, k], W[W_ALPHA, k],
-                                         W[W_BETA, k], W[W_E1, k])
+             W[W_CA, k]) = angles_finish(B, k, W[W_UA, k], W[W_WA, k], W[W_V, k], W[W_ALPHA, k], W[W_BETA, k],
+                                         W[W_E1, k])
 
 
 @njit(**_NORC)

@@ -1,20 +1,16 @@
-"""atan2 and exp from glibc's vector maths library (libmvec), for both kernels alike.
+"""atan2, asin and exp from glibc's vector maths library (libmvec), for both kernels alike.
 
-The flow angles and the stall blend cost the derivative two ``atan2`` (alpha, and beta as
-atan2(va, |(ua, wa)|)) and an ``exp`` (``aero.aero_angles``). As libm calls they are the batch
-kernel's one loop over lanes that cannot vectorise (numba has no vector maths library here: its
-llvmlite is not built with SVML), and in the single aircraft's derivative libm's ``atan2`` alone
-costs about 36 ns (issue 17, twelfth round, docs/speed.md). glibc (2.35 and later) ships vector
-versions of these functions with the x86-64 vector ABI: ``_ZGVdN4vv_atan2`` takes and returns
-four doubles in an AVX2 register. Beta was ``asin(va / V)`` until the twenty-second round, when
-libmvec's asin was found to cost the single aircraft's step more than its atan2 (4.3 against
-3.1 % of the samples): as an atan2 it shares alpha's call (``atan2_2``).
+The flow angles and the stall blend cost the derivative an ``atan2``, an ``asin`` and an ``exp``
+(``aero.aero_angles``). As libm calls they are the batch kernel's one loop over lanes that cannot
+vectorise (numba has no vector maths library here: its llvmlite is not built with SVML), and in
+the single aircraft's derivative libm's ``atan2`` alone costs about 36 ns (issue 17, twelfth
+round, docs/speed.md). glibc (2.35 and later) ships vector versions of these functions with
+the x86-64 vector ABI: ``_ZGVdN4vv_atan2`` takes and returns four doubles in an AVX2 register.
 
-- ``atan2_1``, ``exp_1``: one value, through the four-lane function with the value in every lane
-  (the single aircraft's derivative, and the batch's odd lanes);
-- ``atan2_2``: two values in one call (the single aircraft's alpha and beta);
-- ``atan2_4``, ``exp_4``: four lanes ``k .. k+3`` of rows of a two-dimensional array (the batch
-  kernel's work array), one call per four lanes.
+- ``atan2_1``, ``asin_1``, ``exp_1``: one value, through the four-lane function with the value
+  in every lane (the single aircraft's derivative, and the batch's odd lanes);
+- ``atan2_4``, ``asin_4``, ``exp_4``: four lanes ``k .. k+3`` of rows of a two-dimensional
+  array (the batch kernel's work array), one call per four lanes.
 
 Each lane of these functions is computed from that lane's inputs alone (a lane outside the fast
 path's range is recomputed by a scalar routine, lane by lane), so one value gives the same bits
@@ -44,6 +40,7 @@ LIBMVEC = "libmvec.so.1"
 # name -> (libmvec's AVX2 four-lane symbol, libm's scalar symbol, number of arguments)
 FUNCTIONS = {
     "atan2": ("_ZGVdN4vv_atan2", "atan2", 2),
+    "asin": ("_ZGVdN4v_asin", "asin", 1),
     "exp": ("_ZGVdN4v_exp", "exp", 1),
 }
 
@@ -197,36 +194,9 @@ def _four(name):
     return four
 
 
-@intrinsic
-def atan2_2(typingctx, y0, x0, y1, x1):
-    """``(math.atan2(y0, x0), math.atan2(y1, x1))`` from one call of libmvec's four-lane atan2
-    (the two pairs in lanes 0 and 1, and again in 2 and 3, so that no lane holds a value that
-    would send the call down its slow path): the single aircraft's alpha and beta. Each result
-    has ``atan2_1``'s and ``atan2_4``'s bits (module docstring); with the libm fallback, two
-    calls of libm's atan2."""
-    if not all(a == types.float64 for a in (y0, x0, y1, x1)):
-        return None
-    sig = types.UniTuple(types.float64, 2)(types.float64, types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        ya, xa, yb, xb = args
-        if BACKEND == "libmvec":
-            def pairs(a, b):
-                v = ir.Constant(_V4, ir.Undefined)
-                for j, x in enumerate((a, b, a, b)):
-                    v = builder.insert_element(v, x, _I32(j))
-                return v
-            r = builder.call(_vector_fn(builder, "atan2"), [pairs(ya, yb), pairs(xa, xb)])
-            vals = [builder.extract_element(r, _I32(0)), builder.extract_element(r, _I32(1))]
-        else:
-            fn = _scalar_fn(builder, "atan2")
-            vals = [builder.call(fn, [ya, xa]), builder.call(fn, [yb, xb])]
-        return context.make_tuple(builder, signature.return_type, vals)
-
-    return sig, codegen
-
-
 atan2_1 = _one("atan2")
+asin_1 = _one("asin")
 exp_1 = _one("exp")
 atan2_4 = _four("atan2")
+asin_4 = _four("asin")
 exp_4 = _four("exp")
