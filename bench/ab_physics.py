@@ -15,7 +15,13 @@ largest relative difference of each tree's state from the first's after the same
 The states come from this checkout's ``sim_core`` (a Simulation advanced 2 s), so the trees must
 share its state and parameter layout (``layout.py``).
 
-    python bench/ab_physics.py OLD_TREE NEW_TREE [...] [--repeats 11] [--scenario rest.toml]
+    python bench/ab_physics.py OLD_TREE NEW_TREE [...] [--repeats 11] [--scenario rest.toml] [--processes 5]
+
+One process's ratios carry that process's luck: where its arrays and compiled code fell in
+memory, and the machine's speed while it ran. On 25 Dec 2026 (an AMD EPYC with AVX-512) eleven
+processes of the same two trees gave single-step ratios from x0.92 to x1.05 (median x0.998)
+where the first had said x0.916 (docs/speed.md, twenty-second round). ``--processes N`` runs N
+processes one after another and prints each one's ratios and their median: quote that.
 
 e.g. ``git archive <commit> | tar -x -C /tmp/old`` and ``python bench/ab_physics.py /tmp/old .``.
 """
@@ -24,6 +30,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import importlib
+import json
 import shutil
 import statistics
 import sys
@@ -49,9 +56,15 @@ def main(argv=None) -> int:
     ap.add_argument("trees", nargs="+", type=Path, help="project trees (each with sim_core/physics/)")
     ap.add_argument("--repeats", type=int, default=11)
     ap.add_argument("--scenario", default="half_thrust.toml", help="of assets/scenarios (default %(default)s)")
+    ap.add_argument("--processes", type=int, default=1,
+                    help="fresh processes, one after another, each timing every tree (default %(default)s)")
     args = ap.parse_args(argv)
     if len(args.trees) < 2:
         ap.error("give at least two trees")
+    if args.processes < 1 or args.repeats < 1:
+        ap.error(f"--processes and --repeats must be at least 1 (got {args.processes}, {args.repeats})")
+    if args.processes > 1:
+        return several(args)
     # each version under a name from its sources' hash, in a lasting folder: a second run of the
     # same sources finds its compiled code in numba's cache (one entry per version, not per run)
     base = Path(tempfile.gettempdir()) / "ab_physics"
@@ -70,6 +83,33 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(base))
     kernels = [importlib.import_module(f"{name}.kernel") for name in names]
     return run(kernels, args)
+
+
+def several(args) -> int:
+    """``args.processes`` processes of this script in turn (one process each): their lines, then
+    each tree's median over the processes of the single-step and batch-lane ratios."""
+    import subprocess
+    cmd = [sys.executable, __file__, *map(str, args.trees), "--repeats", str(args.repeats), "--scenario",
+           args.scenario]
+    ratios: list[list[tuple[float, float]]] = [[] for _ in args.trees]
+    for p in range(args.processes):
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            print(r.stdout + r.stderr, file=sys.stderr)
+            return r.returncode
+        for line in r.stdout.splitlines():
+            if line.startswith("{"):
+                for i, (rs, rb) in enumerate(json.loads(line)["ratios"]):
+                    ratios[i].append((rs, rb))
+            elif line.startswith("  "):
+                print(f"process {p + 1}: {line.strip()}", flush=True)
+    print(f"{args.scenario}, {args.processes} processes of {args.repeats} repeats; each tree's ratios to the "
+          f"first, median over the processes (min-max):")
+    for tree, rows in zip(args.trees, ratios):
+        rs, rb = [r[0] for r in rows], [r[1] for r in rows]
+        print(f"  {str(tree):30s} single step x{statistics.median(rs):.3f} ({min(rs):.3f}-{max(rs):.3f})   "
+              f"batch lane x{statistics.median(rb):.3f} ({min(rb):.3f}-{max(rb):.3f})")
+    return 0
 
 
 def run(kernels, args) -> int:
@@ -118,6 +158,7 @@ def run(kernels, args) -> int:
     print(f"{args.scenario}, {args.repeats} repeats in turn, thread CPU time; ratios to the first tree "
           f"(median of the repeats' ratios)")
     x_ref = single(kernels[0])[1]
+    ratios = []
     for i, tree in enumerate(args.trees):
         rs = statistics.median(a / b for a, b in zip(t_single[i], t_single[0]))
         rb = statistics.median(a / b for a, b in zip(t_batch[i], t_batch[0]))
@@ -126,6 +167,8 @@ def run(kernels, args) -> int:
         print(f"  {str(tree):30s} single step {statistics.median(t_single[i]):6.0f} ns (min "
               f"{min(t_single[i]):.0f}) x{rs:.3f}   batch lane {statistics.median(t_batch[i]):5.0f} ns "
               f"(min {min(t_batch[i]):.0f}) x{rb:.3f}   state vs first: {diff:.1e} relative")
+        ratios.append((rs, rb))
+    print(json.dumps({"ratios": ratios}))   # (read by --processes)
     return 0
 
 
