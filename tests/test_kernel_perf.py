@@ -70,6 +70,16 @@ def _perf_works() -> bool:
     return r.returncode == 0
 
 
+def _shares(out: str) -> dict[str, float]:
+    """The script's lines "name  share %" (not the windows' "+offset" lines), by name."""
+    shares = {}
+    for line in out.splitlines():
+        parts = line.strip().split()
+        if len(parts) >= 3 and parts[-1] == "%" and not parts[0].startswith("+"):
+            shares[" ".join(parts[:-2])] = float(parts[-2])
+    return shares
+
+
 @pytest.mark.skipif(not _perf_works(), reason="needs perf (cpu-clock), readelf and objdump")
 def test_the_samples_fall_in_the_kernels_compiled_functions(capsys):
     """Sampled for half a second, the block's time is in its compiled stages (RK4's later stages
@@ -83,13 +93,23 @@ def test_the_samples_fall_in_the_kernels_compiled_functions(capsys):
     assert kernel_perf.main(["--seconds", "0.5", "--windows", "2", "--steps", "300"]) == 0
     assert numba.get_num_threads() == threads   # the process's thread count is left as it was
     out = capsys.readouterr().out
-    shares = {}
-    for line in out.splitlines():
-        parts = line.strip().split()
-        if len(parts) >= 3 and parts[-1] == "%" and not parts[0].startswith("+"):
-            shares[" ".join(parts[:-2])] = float(parts[-2])
+    shares = _shares(out)
     assert shares["kernel.eval_block_stage"] > 25.0, out
     assert shares["kernel._run_block"] > 3.0, out
     assert sum(v for k, v in shares.items() if k.startswith("kernel.")) > 70.0, out
     assert "kernel.eval_block_stage: its hottest windows" in out
     assert sum(1 for line in out.splitlines() if line.strip().startswith("+0x")) >= 4, out
+
+
+@pytest.mark.skipif(not _perf_works(), reason="needs perf (cpu-clock), readelf and objdump")
+def test_the_single_aircrafts_samples_fall_in_its_compiled_step(capsys):
+    """``--single``: the single aircraft's step, sampled the same way, is in its own compiled
+    functions (the struts' forces and the derivative above all), not in the batch's."""
+    assert kernel_perf.main(["--single", "--seconds", "0.5", "--windows", "2", "--steps", "2000"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("one aircraft (half_thrust.toml"), out
+    shares = _shares(out)
+    assert shares["gear._struts3_at"] > 20.0, out
+    assert shares["kernel.eval_lane_at"] > 10.0, out
+    assert not any(k.startswith("kernel.eval_block") for k in shares), out
+    assert sum(v for k, v in shares.items() if k.startswith(("kernel.", "gear."))) > 70.0, out
