@@ -110,6 +110,41 @@ def test_euler_quaternion_matrix_round_trip(e):
     assert np.allclose(rot.dcm_array(qa)[0], m2, atol=1e-12)
 
 
+def _libm_euler(q0, q1, q2, q3):
+    s = 2.0 * (q0 * q2 - q3 * q1)
+    s = s if math.isnan(s) else min(1.0, max(-1.0, s))
+    return (math.atan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2)), math.asin(s),
+            math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3)))
+
+
+def test_the_euler_angle_arrays_are_libms_bit_for_bit():
+    """The telemetry's Euler angles (``euler_angle_array``, ``euler_from_quat_array``) are libm's
+    atan2 and asin of each row, bit for bit, as the compiled ``euler_from_quat`` gives them, for
+    unit and non-unit quaternions, a column slice of a wider array, and a NaN row (theta NaN, not
+    clamped to -90 deg). numpy's own arctan2 and arcsin differ from libm's in the last bit for
+    some 8 % of values on a processor with AVX-512, which failed the sweep's bit-for-bit scan
+    test there (25 Dec 2026)."""
+    rng = np.random.default_rng(11)
+    q = rng.normal(size=(3000, 4))
+    q[:2000] /= np.linalg.norm(q[:2000], axis=1, keepdims=True)
+    q[5] = [math.nan, 0.1, 0.2, 0.3]
+    q[6] = [0.5, 0.1, math.inf, 0.3]
+    wide = np.hstack([rng.normal(size=(len(q), 3)), q])   # the rows' quaternion columns, a slice
+    want = np.array([_libm_euler(*row) for row in q])
+    for arr in (q, wide[:, 3:7]):
+        for j in range(3):
+            got = rot.euler_angle_array(arr, j)
+            assert np.array_equal(got.view(np.int64), want[:, j].view(np.int64)), j
+        assert np.array_equal(rot.euler_from_quat_array(arr), want, equal_nan=True)
+    assert math.isnan(rot.euler_angle_array(q[5:6], 1)[0])
+    assert math.isnan(rot.euler_from_quat(*q[5])[1])          # the scalar function keeps the NaN too
+    assert rot.euler_from_quat(*q[6]) == tuple(want[6])
+    with pytest.raises(ValueError, match="j must be"):
+        rot.euler_angle_array(q, 3)
+    with pytest.raises(ValueError, match=r"\(N, 4\)"):
+        rot.euler_angle_array(q[:, :3], 0)
+
+
 def test_friction_never_exceeds_coulomb_limit():
     """Rolling at speed with full left brake, steering and a crosswind: every step obeys
     |F_friction| <= mu_kinetic F_normal."""

@@ -44,10 +44,15 @@ def quat_from_euler(phi, theta, psi):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def euler_from_quat(q0, q1, q2, q3):
-    """3-2-1 Euler angles (phi, theta, psi) [rad] of a unit quaternion; psi in (-pi, pi]."""
+    """3-2-1 Euler angles (phi, theta, psi) [rad] of a unit quaternion; psi in (-pi, pi]. The
+    sine of theta is clamped to [-1, 1]; a NaN stays NaN (as numpy's ``clip`` leaves it: numba's
+    ``min`` and ``max`` would have made it -1)."""
     phi = math.atan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
     s = 2.0 * (q0 * q2 - q3 * q1)
-    s = min(1.0, max(-1.0, s))
+    if s > 1.0:
+        s = 1.0
+    elif s < -1.0:
+        s = -1.0
     theta = math.asin(s)
     psi = math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
     return phi, theta, psi
@@ -78,13 +83,27 @@ def euler_from_quat_array(q: np.ndarray) -> np.ndarray:
 
 def euler_angle_array(q: np.ndarray, j: int) -> np.ndarray:
     """One of the Euler angles of ``euler_from_quat_array`` (j: 0 phi, 1 theta, 2 psi) [rad], the
-    same values, for readers that need only one (a sweep's pitch)."""
-    q0, q1, q2, q3 = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    if j == 0:
-        return np.arctan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
-    if j == 1:
-        return np.arcsin(np.clip(2.0 * (q0 * q2 - q3 * q1), -1.0, 1.0))
-    return np.arctan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
+    same values, for readers that need only one (a sweep's pitch).
+
+    Row by row through ``euler_from_quat``, so with libm's atan2 and asin: numpy's ``arctan2`` and
+    ``arcsin`` run other code on a processor with AVX-512 (their last bit differed from libm's
+    in some 8 % of values on an AMD EPYC with it, 25 Dec 2026), and a telemetry table must have
+    the same bits on every processor, and those of the metrics-only sweep's compiled pass over
+    its rows (``sweep._scan_rows``)."""
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 4:
+        raise ValueError(f"euler_angle_array: quaternions must be an (N, 4) array, not shape {q.shape}")
+    if j not in (0, 1, 2):
+        raise ValueError(f"euler_angle_array: j must be 0 (phi), 1 (theta) or 2 (psi), not {j!r}")
+    out = np.empty(q.shape[0])
+    _euler_angle_rows(q, j, out)
+    return out
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _euler_angle_rows(q, j, out):
+    for i in range(q.shape[0]):
+        out[i] = euler_from_quat(q[i, 0], q[i, 1], q[i, 2], q[i, 3])[j]
 
 
 def dcm_array(q: np.ndarray) -> np.ndarray:
