@@ -120,11 +120,11 @@ def owner(ip: int, spans: list[tuple]) -> tuple | None:
     return None
 
 
-def windows(obj: Path, offset: int, size: int, hits: collections.Counter) -> list[tuple[int, int, int, int]]:
+def windows(obj: Path, offset: int, size: int, hits: collections.Counter) -> list[tuple[int, int, int, int, int]]:
     """The function at ``offset`` (``size`` bytes) of ``obj``'s code section in windows of
     ``WINDOW`` instructions: (first offset, samples, then ``fp_widths``' counts: packed zmm,
-    packed ymm and scalar sd instructions),
-    the most sampled first; ``hits`` counts samples by offset from the function's start."""
+    packed ymm and scalar sd instructions), the most sampled first; ``hits`` counts samples by
+    offset from the function's start."""
     dis = subprocess.run(["objdump", "-d", "--no-show-raw-insn", "--start-address", hex(offset),
                           "--stop-address", hex(offset + size), str(obj)],
                          capture_output=True, text=True, check=True).stdout
