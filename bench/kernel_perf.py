@@ -24,9 +24,11 @@ It needs ``perf`` (the kernel's software clock event is enough; a virtual machin
 hardware counters will do) and binutils' ``readelf`` and ``objdump``.
 
     .venv/bin/python bench/kernel_perf.py [--launch 0|1|2] [--steps 2000] [--seconds 3] [--windows 8]
+    .venv/bin/python bench/kernel_perf.py --single [--steps 20000] [--seconds 3] [--windows 8]
 
 ``--launch``: the sweep's launch whose states are taken (0: the first 5 s, the drop and the
-oleos ringing; 2: the last 5 s, at rest).
+oleos ringing; 2: the last 5 s, at rest). ``--single``: the single aircraft's step instead
+(``kernel.run_aircraft`` on ``bench_physics.py``'s half-thrust roll), sampled the same way.
 """
 from __future__ import annotations
 
